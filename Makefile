@@ -1,0 +1,69 @@
+# Build, test and benchmark the replication.
+#
+#   make book    venv + synthetic data (cached) + papermill + strict HTML build -> _build/html/
+#   make test    venv + pytest (all tests)
+#   make bench   venv + every bench/*.py
+#   make data    render the synthetic videos into data/synth/{no,expressions,dialog}
+#   make clean   remove _build/        make distclean   also remove data/ and .venv/
+#
+# Overridable: SEED (1), SIZE (320x240), FRAMES (empty: the generator's default length),
+# PYTHON (python3, used only to create the venv), PYTEST_ARGS.
+
+SHELL  := /bin/bash
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.stamp
+
+SEED      ?= 1
+SIZE      ?= 320x240
+FRAMES    ?=
+SCENARIOS := no expressions dialog
+DATA_DIR  := data/synth
+PYTEST_ARGS ?=
+
+# Prints "[time] LABEL: N.N s" after running the rest of the line.
+# (Commas inside the command must be hidden in a variable: $(call) splits its arguments on them.)
+timed = t0=$$(date +%s%N); $(2); rc=$$?; dt=$$(( ($$(date +%s%N) - t0) / 100000000 )); \
+	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s"; exit $$rc
+
+.PHONY: all venv data book test bench clean distclean
+
+all: book
+
+# --- virtualenv: rebuilt only when the pins or the package metadata change -----------------------
+venv: $(STAMP)
+
+$(STAMP): requirements.txt pyproject.toml
+	@test -x $(PY) || { echo "[venv] creating $(VENV) with $$(command -v $(PYTHON))"; $(PYTHON) -m venv $(VENV); }
+	@$(call timed,venv,$(PY) -m pip install --quiet -r requirements.txt && \
+		$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .)
+	@touch $@
+
+# --- synthetic data: always invoked; the generator skips scenarios that are up to date ------------
+data: venv
+	@for s in $(SCENARIOS); do \
+		( $(call timed,data $$s,$(PY) -m data_synth $$s --seed $(SEED) --size $(SIZE) \
+			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s) ) || exit 1; \
+	done
+
+# --- the book: papermill every notebook into _build/src/, then jupyter-book build -W -------------
+book: venv data
+	@$(call timed,book,$(PY) book/build.py --data-dir $(abspath $(DATA_DIR)))
+	@echo "[book] HTML: $(abspath _build/html/index.html)"
+
+test: venv
+	@$(call timed,test,$(PY) -m pytest $(PYTEST_ARGS))
+
+bench: venv
+	@shopt -s nullglob; scripts=(bench/*.py); \
+	if [ $${#scripts[@]} -eq 0 ]; then echo "[bench] no bench/*.py scripts"; exit 0; fi; \
+	for f in "$${scripts[@]}"; do \
+		echo "[bench] $$f"; ( $(call timed,$$f,$(PY) $$f) ) || exit 1; \
+	done
+
+clean:
+	rm -rf _build
+
+distclean: clean
+	rm -rf data $(VENV)

@@ -1,0 +1,200 @@
+"""Build the book: run every notebook with papermill, then build the HTML strictly.
+
+Usage (``make book`` calls this with the venv's python)::
+
+    python book/build.py [--data-dir data/synth] [-p NAME VALUE ...] [--no-html]
+
+Everything goes under ``_build/`` at the repo root. Stages, each timed:
+
+1. **Stage.** ``_build/src/`` is emptied and receives copies of the repo-root ``_config.yml`` and
+   ``_toc.yml`` (the source of truth), every non-notebook file of ``book/`` (markdown pages,
+   images, ...) at the same relative path, and the repo-root ``_static/`` if there is one (without
+   its ``videos/``, which notebooks fill).
+2. **Execute.** Every ``book/**/*.ipynb`` is run by papermill with its default parameters into
+   ``_build/src/book/...``, with that folder as the working directory, so relative paths behave
+   as in the repo. Of the book-wide parameters below, each notebook receives the ones its
+   ``parameters`` cell declares:
+
+   - ``data_dir``: absolute path of the synthetic data (``--data-dir``);
+   - ``static_dir``: absolute path of ``_build/src/_static``, where notebooks copy videos
+     (``replicate.figures.publish_video``), so they end up in ``_build/html/_static/videos/``
+     (Jupyter Book adds an existing ``_static`` folder to Sphinx's ``html_static_path``);
+   - anything given with ``-p NAME VALUE`` (the value is parsed as YAML, as papermill does).
+
+   A failing notebook is reported with its cell and error, and the build stops before the HTML.
+3. **HTML.** ``jupyter-book build _build/src --path-output . --all -W --keep-going`` with
+   execution off (``_config.yml``), so any warning fails the build. Jupyter Book writes into
+   ``<path-output>/_build/``, so the HTML lands in ``_build/html/`` (open
+   ``_build/html/index.html``), next to ``_build/jupyter_execute/`` and ``_build/.doctrees/``.
+4. **Check.** Every ``<video src>`` / ``<source src>`` of the built pages must resolve to a file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import html.parser
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from urllib.parse import unquote, urlparse
+
+ROOT = Path(__file__).resolve().parent.parent
+BOOK = ROOT / "book"
+SKIP_NAMES = {"build.py", "__pycache__", ".ipynb_checkpoints"}
+
+
+def log(msg: str) -> None:
+    print(f"[book] {msg}", flush=True)
+
+
+class BuildError(RuntimeError):
+    """A stage failed; the message says which and what to do."""
+
+
+def stage_sources(src: Path) -> list[Path]:
+    """Copy config, toc, pages and static files into ``src``; return the notebooks to run."""
+    if src.exists():
+        shutil.rmtree(src)
+    src.mkdir(parents=True)
+    for name in ("_config.yml", "_toc.yml"):
+        if not (ROOT / name).is_file():
+            raise BuildError(f"{ROOT / name} is missing; the book's configuration lives at the repo root")
+        shutil.copy2(ROOT / name, src / name)
+    notebooks = []
+    for path in sorted(BOOK.rglob("*")):
+        rel = path.relative_to(ROOT)
+        if SKIP_NAMES & set(rel.parts) or path.is_dir():
+            continue
+        if path.suffix == ".ipynb":
+            notebooks.append(path)
+            continue
+        (src / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(path, src / rel)
+    static = ROOT / "_static"
+    if static.is_dir():
+        shutil.copytree(static, src / "_static", ignore=shutil.ignore_patterns("videos"))
+    (src / "_static").mkdir(exist_ok=True)
+    return notebooks
+
+
+def check_toc(notebooks: list[Path]) -> None:
+    """Warn about notebooks that ``_toc.yml`` does not list (they would not be in the HTML)."""
+    toc = (ROOT / "_toc.yml").read_text()
+    listed = set(re.findall(r"(?:root|file)\s*:\s*([^\s#]+)", toc))
+    for nb in notebooks:
+        rel = nb.relative_to(ROOT).with_suffix("").as_posix()
+        if rel not in listed:
+            log(f"warning: {nb.relative_to(ROOT)} is not in _toc.yml; it runs but is not in the book")
+
+
+def run_notebook(nb: Path, out: Path, book_params: dict) -> None:
+    """Execute one notebook with papermill, raising BuildError with the failing cell."""
+    import papermill as pm
+
+    declared = pm.inspect_notebook(str(nb))
+    params = {k: v for k, v in book_params.items() if k in declared}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    shown = " ".join(f"-p {k} {v}" for k, v in params.items())
+    log(f"papermill {nb.relative_to(ROOT)} -> {out.relative_to(ROOT) if out.is_relative_to(ROOT) else out} {shown}")
+    try:
+        pm.execute_notebook(str(nb), str(out), parameters=params, cwd=str(out.parent),
+                            kernel_name="python3", progress_bar=False)
+    except pm.PapermillExecutionError as e:
+        raise BuildError(
+            f"notebook {nb.relative_to(ROOT)} failed in cell {e.exec_count} "
+            f"({e.ename}: {e.evalue}).\n"
+            f"The executed notebook, with the traceback in that cell, is {out}.\n"
+            f"Rerun it alone with: papermill {nb} /tmp/out.ipynb --cwd {out.parent} {shown}") from None
+
+
+class _MediaLinks(html.parser.HTMLParser):
+    """Collect the ``src`` of ``<video>`` and ``<source>`` tags."""
+
+    def __init__(self):
+        super().__init__()
+        self.srcs: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        if tag in ("video", "source"):
+            self.srcs += [v for k, v in attrs if k == "src" and v]
+
+
+def check_media(html_dir: Path) -> int:
+    """Check that every video URL of every page resolves to a file; return how many there are."""
+    missing, n = [], 0
+    for page in html_dir.rglob("*.html"):
+        parser = _MediaLinks()
+        parser.feed(page.read_text(errors="replace"))
+        for src in parser.srcs:
+            url = urlparse(src)
+            if url.scheme or url.netloc:
+                missing.append(f"{page.relative_to(html_dir)}: {src} is not a local file (the book must work offline)")
+                continue
+            n += 1
+            if not (page.parent / unquote(url.path)).is_file():
+                missing.append(f"{page.relative_to(html_dir)}: {src} does not resolve to a file")
+    if missing:
+        raise BuildError("broken video links in the HTML:\n  " + "\n  ".join(missing))
+    return n
+
+
+def jupyter_book() -> str:
+    exe = Path(sys.executable).parent / "jupyter-book"
+    return str(exe) if exe.exists() else (shutil.which("jupyter-book") or "jupyter-book")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data-dir", default=str(ROOT / "data" / "synth"),
+                    help="folder of the synthetic data (passed to notebooks as data_dir)")
+    ap.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
+                    help="extra notebook parameter (YAML value), passed to notebooks that declare it")
+    ap.add_argument("--no-html", action="store_true", help="stage and execute only")
+    args = ap.parse_args(argv)
+
+    import yaml
+
+    out = ROOT / "_build"
+    src, html_dir = out / "src", out / "html"
+    data_dir = Path(args.data_dir).resolve()
+    book_params = {"data_dir": str(data_dir), "static_dir": str(src / "_static")}
+    book_params.update({k: yaml.safe_load(v) for k, v in args.parameter})
+    try:
+        if not data_dir.is_dir():
+            raise BuildError(f"{data_dir}: no data folder; run `make data` first (or pass --data-dir)")
+        t0 = t = time.perf_counter()
+        notebooks = stage_sources(src)
+        check_toc(notebooks)
+        log(f"staged sources in {src} ({time.perf_counter() - t:.1f} s)")
+        for nb in notebooks:
+            t = time.perf_counter()
+            run_notebook(nb, src / nb.relative_to(ROOT), book_params)
+            log(f"executed {nb.relative_to(ROOT)} ({time.perf_counter() - t:.1f} s)")
+        if args.no_html:
+            return 0
+        t = time.perf_counter()
+        for stale in (html_dir, out / "jupyter_execute", out / ".doctrees"):
+            shutil.rmtree(stale, ignore_errors=True)   # no images or pages left from older builds
+        cmd = [jupyter_book(), "build", str(src), "--path-output", str(out.parent), "--builder", "html",
+               "--all", "-W", "--keep-going"]
+        log(" ".join(cmd))
+        if subprocess.run(cmd, cwd=ROOT).returncode != 0:
+            raise BuildError("jupyter-book build failed (warnings count as errors); the messages above "
+                             "name the page and line. Executed notebooks are in " + str(src))
+        if not (html_dir / "index.html").is_file():
+            raise BuildError(f"jupyter-book reported success but wrote no {html_dir / 'index.html'}")
+        log(f"built HTML in {html_dir} ({time.perf_counter() - t:.1f} s)")
+        n_videos = check_media(html_dir)
+        log(f"{n_videos} video links resolve; total {time.perf_counter() - t0:.1f} s")
+        log(f"open {html_dir / 'index.html'}")
+    except BuildError as e:
+        print(f"[book] error: {e}", file=sys.stderr, flush=True)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,281 @@
+"""Figures for the book: frame strips, landmark overlays and embedded videos.
+
+Frames are ``(height, width, 3)`` uint8 arrays in BGR order, as in OpenCV; they are converted to RGB
+only when drawn with matplotlib. Points are ``(n_points, 2)`` arrays in (x, y) pixel order.
+
+References
+----------
+.. [1] F. Bettinger and T. F. Cootes, "A model of facial behaviour", FG 2004, Figure 2 (frames of
+   the training video "taken every 4 seconds").
+"""
+
+from __future__ import annotations
+
+import html
+import os
+import shutil
+from pathlib import Path
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+from .video import VideoReader
+
+__all__ = ["frame_strip", "frames_every", "frames_every_indices", "draw_landmarks", "video_html",
+           "publish_video", "markdown_table"]
+
+
+def frames_every_indices(n_frames: int, fps: float, seconds: float = 4.0) -> np.ndarray:
+    """The indices of one frame every ``seconds`` seconds: ``round(k * seconds * fps)``, k = 0, 1, ...
+
+    Parameters
+    ----------
+    n_frames : int
+        Number of frames of the video.
+    fps : float
+        Its frame rate.
+    seconds : float
+        Time between picked frames; must be positive.
+
+    Returns
+    -------
+    (n,) int ndarray
+        Ascending indices in ``[0, n_frames)``; frame 0 first (empty if ``n_frames`` is 0).
+    """
+    if not seconds > 0 or not fps > 0:
+        raise ValueError(f"seconds={seconds!r}, fps={fps!r}: the time between frames and the frame "
+                         "rate must be positive")
+    step = seconds * fps
+    indices = np.round(np.arange(int(np.ceil(n_frames / step)) + 1) * step).astype(int)
+    return indices[indices < n_frames]
+
+
+def frames_every(reader_or_path, seconds: float = 4.0, max_frames: int | None = None):
+    """Pick one frame every ``seconds`` seconds of a video.
+
+    Frame ``round(k * seconds * fps)`` is taken for ``k = 0, 1, ...`` while it lies inside the
+    video, so the first frame is always frame 0 (see :func:`frames_every_indices`). Only frames up
+    to the last one picked are decoded.
+
+    Parameters
+    ----------
+    reader_or_path : VideoReader or str or Path
+        The video, or an open :class:`replicate.video.VideoReader`.
+    seconds : float
+        Time between picked frames; must be positive.
+    max_frames : int, optional
+        Keep at most this many frames (the first ones). ``None`` keeps all.
+
+    Returns
+    -------
+    indices : (n,) int ndarray
+        The frame indices, ascending.
+    frames : (n, height, width, 3) uint8 ndarray
+        The frames, BGR.
+
+    Raises
+    ------
+    ValueError
+        If ``seconds`` or ``max_frames`` is not positive.
+    """
+    if max_frames is not None and max_frames < 1:
+        raise ValueError(f"max_frames={max_frames!r}: must be at least 1, or None for all frames")
+    reader = reader_or_path if isinstance(reader_or_path, VideoReader) else VideoReader(reader_or_path)
+    indices = frames_every_indices(len(reader), reader.fps, seconds)
+    if max_frames is not None:
+        indices = indices[:max_frames]
+    return indices, reader.read(indices)
+
+
+def frame_strip(frames, times: Sequence[float] | None = None, ncols: int | None = None,
+                title: str | None = None, width: float = 2.0):
+    """Lay frames out in a grid, each labelled with its time, as in the paper's Figure 2.
+
+    Parameters
+    ----------
+    frames : (n, height, width, 3) uint8 ndarray or sequence of such frames
+        BGR frames.
+    times : (n,) array_like of float, optional
+        The time of each frame in seconds, written under it as ``"12 s"``. ``None`` writes no
+        labels.
+    ncols : int, optional
+        Frames per row; by default all frames in one row, at most 6.
+    title : str, optional
+        Figure title.
+    width : float
+        Width of one frame in inches.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes per frame (unused grid cells are removed), without ticks.
+
+    Raises
+    ------
+    ValueError
+        If there are no frames, or ``times`` has a different length.
+
+    References
+    ----------
+    Bettinger & Cootes (2004), Figure 2.
+    """
+    import matplotlib.pyplot as plt
+
+    frames = [np.asarray(f) for f in frames]
+    n = len(frames)
+    if n == 0:
+        raise ValueError("frame_strip: no frames to show")
+    if times is not None and len(times) != n:
+        raise ValueError(f"frame_strip: {len(times)} times for {n} frames")
+    ncols = min(n, 6) if ncols is None else max(1, min(int(ncols), n))
+    nrows = -(-n // ncols)
+    h, w = frames[0].shape[:2]
+    label_h = 0.25 if times is not None else 0.05
+    fig, axes = plt.subplots(nrows, ncols, squeeze=False,
+                             figsize=(ncols * width, nrows * (width * h / w + label_h) + (0.4 if title else 0)))
+    for k, ax in enumerate(axes.flat):
+        if k >= n:
+            ax.remove()
+            continue
+        ax.imshow(cv2.cvtColor(frames[k], cv2.COLOR_BGR2RGB))
+        ax.set_xticks([])
+        ax.set_yticks([])
+        if times is not None:
+            ax.set_xlabel(_format_seconds(times[k]), fontsize=9)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def _format_seconds(t: float) -> str:
+    """``4.0 -> '4 s'``, ``4.5 -> '4.5 s'``, ``4.333 -> '4.33 s'``."""
+    return f"{float(t):.2f}".rstrip("0").rstrip(".") + " s"
+
+
+def draw_landmarks(frame: np.ndarray, points: np.ndarray, color=(0, 255, 0), radius: int = 1) -> np.ndarray:
+    """Draw points on a copy of a frame.
+
+    Parameters
+    ----------
+    frame : (height, width, 3) uint8 ndarray
+        BGR image; it is not modified.
+    points : (n_points, 2) ndarray
+        (x, y) pixel coordinates; sub-pixel positions are drawn with 4 bits of sub-pixel
+        precision. Non-finite points are skipped.
+    color : (int, int, int)
+        BGR colour.
+    radius : int
+        Circle radius in pixels (filled, anti-aliased).
+
+    Returns
+    -------
+    (height, width, 3) uint8 ndarray
+        A new image with the points drawn.
+    """
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 2:
+        raise ValueError(f"draw_landmarks: points of shape {points.shape}, expected (n_points, 2) in (x, y)")
+    out = np.ascontiguousarray(frame, dtype=np.uint8).copy()
+    shift = 4
+    for x, y in points[np.isfinite(points).all(axis=1)]:
+        centre = (int(round(x * (1 << shift))), int(round(y * (1 << shift))))
+        cv2.circle(out, centre, int(radius) << shift, tuple(int(c) for c in color), -1,
+                   lineType=cv2.LINE_AA, shift=shift)
+    return out
+
+
+def video_html(src: str, width: int | None = None, caption: str | None = None):
+    """An HTML5 ``<video>`` element for a notebook output.
+
+    Parameters
+    ----------
+    src : str
+        URL of an H.264 MP4, relative to the page (for example ``"../_static/videos/dialog.mp4"``,
+        as returned by :func:`publish_video`).
+    width : int, optional
+        Display width in CSS pixels; by default the video's own width, capped at the page width.
+    caption : str, optional
+        Text shown under the video (HTML-escaped).
+
+    Returns
+    -------
+    IPython.display.HTML
+        ``<figure><video controls loop muted playsinline src=...></video><figcaption>...</figure>``.
+    """
+    from IPython.display import HTML
+
+    style = f'width="{int(width)}"' if width else 'style="max-width: 100%"'
+    tag = (f'<video controls loop muted playsinline preload="metadata" {style} '
+           f'src="{html.escape(src, quote=True)}">Your browser cannot play this H.264 video; '
+           f'<a href="{html.escape(src, quote=True)}">download it</a>.</video>')
+    cap = f"<figcaption>{html.escape(caption)}</figcaption>" if caption else ""
+    return HTML(f'<figure class="replicate-video">{tag}{cap}</figure>')
+
+
+def publish_video(path, static_dir, name: str | None = None, page_dir=".") -> str:
+    """Copy a video into the book's static folder and return its URL relative to the page.
+
+    Jupyter Book 1 adds the book's ``_static`` folder to Sphinx's ``html_static_path``, so files
+    copied there before the HTML build land in ``<html>/_static/``. The HTML tree mirrors the
+    source tree, so the path from the page's source folder to the file is also the URL from the
+    built page to the copied file.
+
+    Parameters
+    ----------
+    path : str or Path
+        An MP4 file.
+    static_dir : str or Path
+        The book's ``_static`` folder (the file goes into its ``videos/`` subfolder).
+    name : str, optional
+        File name in ``videos/``; by default the name of ``path``.
+    page_dir : str or Path
+        The folder of the page that embeds the video (a notebook runs there).
+
+    Returns
+    -------
+    str
+        URL of the copy relative to ``page_dir``, with forward slashes.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such video to publish")
+    dest_dir = Path(static_dir) / "videos"
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    dest = dest_dir / (name or path.name)
+    if not (dest.is_file() and dest.stat().st_size == path.stat().st_size
+            and dest.stat().st_mtime >= path.stat().st_mtime):
+        tmp = dest.with_name(f".{dest.name}.tmp")
+        shutil.copyfile(path, tmp)   # copyfile, not copy: don't carry a private 0600 mode along
+        os.replace(tmp, dest)
+    return Path(os.path.relpath(dest.resolve(), Path(page_dir).resolve())).as_posix()
+
+
+def markdown_table(rows, header) -> str:
+    """A Markdown (MyST/GFM) table, for ``IPython.display.Markdown`` in a notebook.
+
+    Rendering it in the book needs ``nb_render_markdown_format: myst`` in ``_config.yml``.
+
+    Parameters
+    ----------
+    rows : sequence of sequence
+        The cells, row by row; each is converted with ``str`` (format numbers before).
+    header : sequence of str
+        Column titles; every row must have as many cells.
+
+    Returns
+    -------
+    str
+        The table, one line per row, with ``|`` in cells escaped.
+    """
+    header = [str(h) for h in header]
+    def line(cells):
+        return "| " + " | ".join(str(c).replace("|", "\\|").replace("\n", " ") for c in cells) + " |"
+    out = [line(header), "|" + "|".join("---" for _ in header) + "|"]
+    for k, row in enumerate(rows):
+        row = list(row)
+        if len(row) != len(header):
+            raise ValueError(f"markdown_table: row {k} has {len(row)} cells for {len(header)} columns")
+        out.append(line(row))
+    return "\n".join(out)

@@ -1,0 +1,198 @@
+"""Landmark files and point layouts.
+
+Points are ``(n_points, 2)`` float arrays in (x, y) pixel order, as in OpenCV. ``.pts`` files come in
+two forms, both read here: the IBUG form::
+
+    version: 1
+    n_points: 68
+    {
+    x y
+    ...
+    }
+
+and headerless ``x y`` lines. Files are written in the IBUG form, atomically.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["read_pts", "write_pts", "read_annotation_folder", "write_text_atomic",
+           "IBUG68_MIRROR", "IBUG68_GROUPS", "inter_ocular"]
+
+#: Index ranges of the facial parts in the iBUG 68-point layout (0-based, end exclusive).
+IBUG68_GROUPS = {
+    "jaw": range(0, 17), "right_brow": range(17, 22), "left_brow": range(22, 27),
+    "nose_bridge": range(27, 31), "nose_base": range(31, 36), "right_eye": range(36, 42),
+    "left_eye": range(42, 48), "outer_lips": range(48, 60), "inner_lips": range(60, 68),
+}
+
+
+def _mirror_pairs() -> np.ndarray:
+    """The index each iBUG point maps to under a left/right flip of the face."""
+    m = np.arange(68)
+    pairs = [(i, 16 - i) for i in range(8)]                      # jaw
+    pairs += [(17 + i, 26 - i) for i in range(5)]                # brows
+    pairs += [(31, 35), (32, 34)]                                # nostrils
+    pairs += [(36, 45), (37, 44), (38, 43), (39, 42), (40, 47), (41, 46)]  # eyes
+    pairs += [(48, 54), (49, 53), (50, 52), (59, 55), (58, 56)]  # outer lips
+    pairs += [(60, 64), (61, 63), (67, 65)]                      # inner lips
+    for a, b in pairs:
+        m[a], m[b] = b, a
+    return m
+
+
+#: ``IBUG68_MIRROR[i]`` is the point that mirrors point ``i`` (itself on the mid-line).
+IBUG68_MIRROR = _mirror_pairs()
+
+
+def inter_ocular(points: np.ndarray) -> np.ndarray:
+    """Distance between the outer eye corners (points 36 and 45) of iBUG-68 shapes.
+
+    Parameters
+    ----------
+    points : (..., 68, 2) ndarray
+        Shapes in (x, y) pixels.
+
+    Returns
+    -------
+    (...) ndarray
+        The inter-ocular distance of each shape.
+    """
+    points = np.asarray(points, dtype=float)
+    return np.linalg.norm(points[..., 36, :] - points[..., 45, :], axis=-1)
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.chmod(tmp, 0o644)  # mkstemp makes files private; results are meant to be shared
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_pts(path: str | os.PathLike, points: np.ndarray) -> None:
+    """Write points as an IBUG ``.pts`` file, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file.
+    points : (n_points, 2) ndarray
+        (x, y) pixel coordinates; must be finite.
+    """
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 2:
+        raise ValueError(f"{path}: points of shape {points.shape}, expected (n_points, 2)")
+    if not np.isfinite(points).all():
+        raise ValueError(f"{path}: points contain NaN or infinity")
+    body = "\n".join(f"{x:.3f} {y:.3f}" for x, y in points)
+    write_text_atomic(path, f"version: 1\nn_points: {len(points)}\n{{\n{body}\n}}\n")
+
+
+def read_pts(path: str | os.PathLike) -> np.ndarray:
+    """Read a ``.pts`` file, in the IBUG form or as headerless ``x y`` lines.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    (n_points, 2) float64 ndarray
+        (x, y) pixel coordinates.
+
+    Raises
+    ------
+    ValueError
+        If the file is malformed, its point count disagrees with its header, or a coordinate is
+        not finite.
+    """
+    path = Path(path)
+    text = path.read_text()
+    header = re.search(r"n_points\s*:\s*(\d+)", text)
+    if "{" in text:
+        text = text[text.index("{") + 1: text.rindex("}") if "}" in text else len(text)]
+    rows = []
+    for lineno, line in enumerate(text.splitlines(), 1):
+        line = line.strip()
+        if not line or re.match(r"(version|n_points)\s*:", line):
+            continue
+        parts = line.replace(",", " ").split()
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            rows.append((float(parts[0]), float(parts[1])))
+        except ValueError:
+            raise ValueError(f"{path}: line {lineno!r} is not 'x y': {line[:60]!r}") from None
+    points = np.array(rows, dtype=float).reshape(-1, 2)
+    if header and int(header.group(1)) != len(points):
+        raise ValueError(f"{path}: header says n_points: {header.group(1)} but {len(points)} "
+                         "points follow; fix the header or the point list")
+    if len(points) == 0:
+        raise ValueError(f"{path}: no points")
+    if not np.isfinite(points).all():
+        raise ValueError(f"{path}: coordinates contain NaN or infinity; re-annotate those points")
+    return points
+
+
+def read_annotation_folder(folder: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """Read every ``.pts`` file of a folder, each named by its frame index (``000123.pts``).
+
+    The frame index is the last run of digits in the file name, so ``frame_12.pts`` and
+    ``000012.pts`` both name frame 12.
+
+    Parameters
+    ----------
+    folder : str or Path
+        A folder of ``.pts`` files.
+
+    Returns
+    -------
+    frames : (n_files,) int ndarray
+        Frame indices, ascending.
+    points : (n_files, n_points, 2) float64 ndarray
+        The shapes, in (x, y) pixels.
+
+    Raises
+    ------
+    ValueError
+        If the folder holds no ``.pts`` file, a name has no frame index, two files name the same
+        frame, or the files differ in their number of points.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: no such annotation folder")
+    files = sorted(folder.glob("*.pts"))
+    if not files:
+        raise ValueError(f"{folder}: no .pts files; annotate some frames first")
+    indexed = {}
+    for f in files:
+        digits = re.findall(r"\d+", f.stem)
+        if not digits:
+            raise ValueError(f"{f}: the file name carries no frame index; name it like 000123.pts")
+        i = int(digits[-1])
+        if i in indexed:
+            raise ValueError(f"{f} and {indexed[i]} both name frame {i}")
+        indexed[i] = f
+    frames = np.array(sorted(indexed))
+    shapes = [read_pts(indexed[i]) for i in frames]
+    counts = {len(s) for s in shapes}
+    if len(counts) > 1:
+        first = len(shapes[0])
+        odd = next(indexed[i] for i, s in zip(frames, shapes) if len(s) != first)
+        raise ValueError(f"{odd}: {len(read_pts(odd))} points, but {indexed[frames[0]]} has {first}; "
+                         "every annotation must use the same point layout")
+    return frames, np.stack(shapes)

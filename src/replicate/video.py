@@ -1,0 +1,225 @@
+"""Reading and writing videos.
+
+Frames are ``(height, width, 3)`` uint8 arrays in BGR order, as in OpenCV. Videos are read lazily
+with OpenCV and written as browser-playable H.264 MP4 through the ffmpeg binary that
+``imageio-ffmpeg`` ships, so nothing depends on a system ffmpeg.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Iterable, Iterator
+
+import cv2
+import numpy as np
+
+__all__ = ["VideoReader", "VideoWriter", "write_video", "video_info"]
+
+
+class VideoReader:
+    """Lazy, sequential or random access to the frames of a video file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A video file that OpenCV can decode (MP4, AVI, ...).
+
+    Attributes
+    ----------
+    fps : float
+        Frames per second stated by the container.
+    size : (int, int)
+        ``(width, height)`` in pixels.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        If the file cannot be decoded as a video.
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"{self.path}: no such video file")
+        cap = cv2.VideoCapture(str(self.path))
+        ok, first = cap.read() if cap.isOpened() else (False, None)
+        if not ok:
+            cap.release()
+            raise ValueError(f"{self.path}: not a readable video (OpenCV could not decode a frame); "
+                             "check that the file is complete and in a common codec such as H.264")
+        self.fps = float(cap.get(cv2.CAP_PROP_FPS)) or 25.0
+        self.size = (first.shape[1], first.shape[0])
+        self._n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        cap.release()
+
+    def __len__(self) -> int:
+        """Number of frames stated by the container (may overcount for damaged files)."""
+        return self._n
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        """Yield every frame in order, as ``(height, width, 3)`` uint8 BGR arrays."""
+        cap = cv2.VideoCapture(str(self.path))
+        try:
+            while True:
+                ok, frame = cap.read()
+                if not ok:
+                    return
+                yield frame
+        finally:
+            cap.release()
+
+    def read(self, indices: Iterable[int]) -> np.ndarray:
+        """Read the frames at ``indices``.
+
+        Decodes sequentially (seeking in H.264 is not frame-exact in every build), so reading a
+        sparse set costs one pass up to its largest index.
+
+        Parameters
+        ----------
+        indices : iterable of int
+            Frame indices, in any order, each in ``[0, len(self))``.
+
+        Returns
+        -------
+        (n, height, width, 3) uint8 ndarray
+            The frames in the order of ``indices``.
+        """
+        indices = [int(i) for i in indices]
+        wanted = set(indices)
+        got: dict[int, np.ndarray] = {}
+        if wanted:
+            last = max(wanted)
+            for i, frame in enumerate(self):
+                if i in wanted:
+                    got[i] = frame
+                if i >= last:
+                    break
+        missing = sorted(wanted - got.keys())
+        if missing:
+            raise IndexError(f"{self.path}: frames {missing[:5]} are past the end of the video "
+                             f"({len(got) and max(got) + 1 or 0} frames decoded)")
+        w, h = self.size
+        return np.stack([got[i] for i in indices]) if indices else np.empty((0, h, w, 3), np.uint8)
+
+
+def video_info(path: str | os.PathLike) -> dict:
+    """Count the frames of a video by decoding it, and report its fps and size.
+
+    Returns
+    -------
+    dict
+        ``{"frames": int, "fps": float, "width": int, "height": int}``.
+    """
+    reader = VideoReader(path)
+    cap = cv2.VideoCapture(str(reader.path))
+    n = 0
+    while cap.grab():
+        n += 1
+    cap.release()
+    return {"frames": n, "fps": reader.fps, "width": reader.size[0], "height": reader.size[1]}
+
+
+class VideoWriter:
+    """Write frames to an H.264 MP4 file atomically.
+
+    The file is written under a temporary name in the same folder and renamed into place by
+    :meth:`close`, so an interrupted write never leaves a truncated video at ``path``. Use it as a
+    context manager; an exception inside the block discards the partial file.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output ``.mp4`` file.
+    fps : float
+        Frame rate.
+    size : (int, int)
+        ``(width, height)``; both must be even (yuv420p chroma subsampling).
+    crf : int
+        x264 constant rate factor (lower is better quality; 18 is visually lossless).
+    preset : str
+        x264 speed preset.
+    """
+
+    def __init__(self, path, fps: float, size: tuple[int, int], crf: int = 18, preset: str = "veryfast"):
+        import imageio_ffmpeg
+
+        w, h = size
+        if w % 2 or h % 2 or w < 16 or h < 16:
+            raise ValueError(f"video size {w}x{h}: width and height must be even and at least 16")
+        self.path = Path(path)
+        self.size = (int(w), int(h))
+        fd, tmp = tempfile.mkstemp(suffix=".mp4", prefix=f".{self.path.stem}-", dir=self.path.parent)
+        os.close(fd)
+        self._tmp = Path(tmp)
+        self._gen = imageio_ffmpeg.write_frames(
+            str(self._tmp), self.size, fps=fps, codec="libx264", pix_fmt_in="bgr24",
+            pix_fmt_out="yuv420p", macro_block_size=1, quality=None,
+            output_params=["-crf", str(crf), "-preset", preset, "-movflags", "+faststart"],
+            ffmpeg_log_level="error")
+        self._gen.send(None)
+        self.n_frames = 0
+
+    def write(self, frame: np.ndarray) -> None:
+        """Append one ``(height, width, 3)`` uint8 BGR frame."""
+        w, h = self.size
+        if frame.shape != (h, w, 3) or frame.dtype != np.uint8:
+            raise ValueError(f"frame of shape {frame.shape} and dtype {frame.dtype}: "
+                             f"expected ({h}, {w}, 3) uint8")
+        self._gen.send(np.ascontiguousarray(frame))
+        self.n_frames += 1
+
+    def close(self) -> None:
+        """Finish encoding and move the file into place."""
+        self._gen.close()
+        os.chmod(self._tmp, 0o644)
+        os.replace(self._tmp, self.path)
+
+    def abort(self) -> None:
+        """Stop encoding and delete the partial file."""
+        try:
+            self._gen.close()
+        finally:
+            self._tmp.unlink(missing_ok=True)
+
+    def __enter__(self) -> "VideoWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def write_video(path, frames: Iterable[np.ndarray], fps: float, **kwargs) -> int:
+    """Write an iterable of BGR frames to an H.264 MP4 file atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file.
+    frames : iterable of (height, width, 3) uint8 ndarray
+        The frames; the first one fixes the size.
+    fps : float
+        Frame rate.
+    **kwargs
+        Passed to :class:`VideoWriter` (``crf``, ``preset``).
+
+    Returns
+    -------
+    int
+        The number of frames written.
+    """
+    it = iter(frames)
+    first = next(it, None)
+    if first is None:
+        raise ValueError(f"{path}: no frames to write")
+    with VideoWriter(path, fps, (first.shape[1], first.shape[0]), **kwargs) as out:
+        out.write(first)
+        for frame in it:
+            out.write(frame)
+    return out.n_frames
