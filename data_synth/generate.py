@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from replicate.landmarks import write_pts, write_text_atomic
-from replicate.video import VideoWriter
+from replicate.video import VideoWriter, concat_videos
 
 from . import __version__
 from .behaviour import SCENARIOS, controls_from_timeline, make_timeline
@@ -36,7 +36,7 @@ from .render import Renderer
 __all__ = ["generator_hash", "annotated_frames", "parse_size", "simulate", "render_sequence"]
 
 MAX_ANNOTATIONS = 150
-_CHUNK = 100
+_SEGMENT = 500   # frames per independently encoded piece of the video
 
 
 def generator_hash() -> str:
@@ -100,10 +100,15 @@ def _init_worker(size, seed):
     _worker = Renderer(size, noise_seed=seed)
 
 
-def _render_chunk(args):
-    start, controls, pose = args
-    frames, points = zip(*(_worker.render(c, p, start + i) for i, (c, p) in enumerate(zip(controls, pose))))
-    return np.stack(frames), np.stack(points)
+def _render_segment(args):
+    """Render frames ``start ..`` and encode them to their own MP4; return their landmarks."""
+    start, controls, pose, path, fps = args
+    points = np.empty((len(controls), 68, 2), np.float32)
+    with VideoWriter(path, fps, _worker.size) as video:
+        for i, (c, p) in enumerate(zip(controls, pose)):
+            frame, points[i] = _worker.render(c, p, start + i)
+            video.write(frame)
+    return points
 
 
 def _meta(scenario, seed, n_frames, size, fps) -> dict:
@@ -164,18 +169,20 @@ def render_sequence(scenario: str, out, seed: int = 1, n_frames: int | None = No
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
-        chunks = [(s, controls[s:s + _CHUNK], pose[s:s + _CHUNK]) for s in range(0, n_frames, _CHUNK)]
+        # each worker renders and encodes whole segments; the segments are joined without
+        # re-encoding, so no frame crosses a process boundary
+        parts = [(s, controls[s:s + _SEGMENT], pose[s:s + _SEGMENT], tmp / f"part{s:06d}.mp4", fps)
+                 for s in range(0, n_frames, _SEGMENT)]
         landmarks = np.empty((n_frames, 68, 2), np.float32)
         workers = workers or os.cpu_count() or 1
-        ctx = mp.get_context("fork")
-        with ctx.Pool(workers, _init_worker, (size, seed)) as pool, \
-                VideoWriter(tmp / "video.mp4", fps, size) as video, \
+        with mp.get_context("fork").Pool(workers, _init_worker, (size, seed)) as pool, \
                 tqdm(total=n_frames, desc=f"{scenario} seed {seed}", unit="frame", disable=not progress) as bar:
-            for (start, _, _), (frames, points) in zip(chunks, pool.imap(_render_chunk, chunks)):
-                for frame in frames:
-                    video.write(frame)
-                landmarks[start:start + len(frames)] = points
-                bar.update(len(frames))
+            for (start, c, *_), points in zip(parts, pool.imap(_render_segment, parts)):
+                landmarks[start:start + len(c)] = points
+                bar.update(len(c))
+        concat_videos([p[3] for p in parts], tmp / "video.mp4")
+        for p in parts:
+            p[3].unlink()
         np.save(tmp / "landmarks.npy", landmarks)
         np.save(tmp / "pose.npy", pose)
         np.save(tmp / "controls.npy", controls)

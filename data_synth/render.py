@@ -131,10 +131,10 @@ class Renderer:
         face = albedo * shade[..., None]
 
         frame = self._background255.copy()
-        box = frame[y0:y1, x0:x1]
-        inside = ids < n_tri
-        box[inside] = face[inside]
-        frame = cv2.GaussianBlur(frame, (0, 0), 0.6)             # lens blur; softens mesh edges
+        np.copyto(frame[y0:y1, x0:x1], face, where=(ids < n_tri)[..., None])
+        # lens blur, softening the mesh edges; the background is blurred already
+        bx0, by0, bx1, by1 = max(x0 - 3, 0), max(y0 - 3, 0), min(x1 + 3, w), min(y1 + 3, h)
+        frame[by0:by1, bx0:bx1] = cv2.GaussianBlur(frame[by0:by1, bx0:bx1], (0, 0), 0.6)
         k = (index * 2654435761 + self._noise_seed) & 0xFFFFFFFF  # a hash of the frame index
         dy, dx = (k >> 8) % 16, (k >> 16) % 16
         frame = cv2.add(frame, self._noise[k % 16, dy:dy + h, dx:dx + w], dtype=cv2.CV_8U)

@@ -15,7 +15,7 @@ from typing import Iterable, Iterator
 import cv2
 import numpy as np
 
-__all__ = ["VideoReader", "VideoWriter", "write_video", "video_info"]
+__all__ = ["VideoReader", "VideoWriter", "write_video", "concat_videos", "video_info"]
 
 
 class VideoReader:
@@ -142,9 +142,13 @@ class VideoWriter:
         x264 constant rate factor (lower is better quality; 18 is visually lossless).
     preset : str
         x264 speed preset.
+
+    threads : int or None
+        x264 threads; a fixed count (1 by default) makes the bitstream the same on every machine.
     """
 
-    def __init__(self, path, fps: float, size: tuple[int, int], crf: int = 18, preset: str = "veryfast"):
+    def __init__(self, path, fps: float, size: tuple[int, int], crf: int = 18, preset: str = "veryfast",
+                 threads: int | None = 1):
         import imageio_ffmpeg
 
         w, h = size
@@ -158,7 +162,8 @@ class VideoWriter:
         self._gen = imageio_ffmpeg.write_frames(
             str(self._tmp), self.size, fps=fps, codec="libx264", pix_fmt_in="bgr24",
             pix_fmt_out="yuv420p", macro_block_size=1, quality=None,
-            output_params=["-crf", str(crf), "-preset", preset, "-movflags", "+faststart"],
+            output_params=["-crf", str(crf), "-preset", preset, "-movflags", "+faststart"]
+            + (["-threads", str(threads)] if threads else []),
             ffmpeg_log_level="error")
         self._gen.send(None)
         self.n_frames = 0
@@ -223,3 +228,35 @@ def write_video(path, frames: Iterable[np.ndarray], fps: float, **kwargs) -> int
         for frame in it:
             out.write(frame)
     return out.n_frames
+
+
+def concat_videos(parts, path) -> None:
+    """Join MP4 files encoded with identical settings into one, without re-encoding, atomically.
+
+    Parameters
+    ----------
+    parts : sequence of str or Path
+        The pieces, in order.
+    path : str or Path
+        Output file.
+    """
+    import subprocess
+
+    import imageio_ffmpeg
+
+    path = Path(path)
+    fd, listing = tempfile.mkstemp(suffix=".txt", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.writelines(f"file '{Path(p).resolve()}'\n" for p in parts)
+    tmp = path.with_name(f".{path.stem}-concat.mp4")
+    try:
+        subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "concat",
+                        "-safe", "0", "-i", listing, "-c", "copy", "-movflags", "+faststart", str(tmp)],
+                       check=True, capture_output=True)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except subprocess.CalledProcessError as err:
+        raise OSError(f"{path}: ffmpeg could not join {len(parts)} parts: {err.stderr.decode()[-300:]}") from None
+    finally:
+        os.unlink(listing)
+        tmp.unlink(missing_ok=True)
