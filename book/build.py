@@ -92,6 +92,7 @@ def check_toc(notebooks: list[Path]) -> None:
 
 def run_notebook(nb: Path, out: Path, book_params: dict) -> None:
     """Execute one notebook with papermill, raising BuildError with the failing cell."""
+    import nbformat
     import papermill as pm
 
     declared = pm.inspect_notebook(str(nb))
@@ -102,6 +103,13 @@ def run_notebook(nb: Path, out: Path, book_params: dict) -> None:
     try:
         pm.execute_notebook(str(nb), str(out), parameters=params, cwd=str(out.parent),
                             kernel_name="python3", progress_bar=False)
+        # the injected parameters are for rerunning, not for reading: fold them away like the defaults
+        executed = nbformat.read(out, as_version=4)
+        for cell in executed.cells:
+            tags = cell.metadata.get("tags", [])
+            if "injected-parameters" in tags and "hide-cell" not in tags:
+                cell.metadata["tags"] = tags + ["hide-cell"]
+        nbformat.write(executed, out)
     except pm.PapermillExecutionError as e:
         raise BuildError(
             f"notebook {nb.relative_to(ROOT)} failed in cell {e.exec_count} "
