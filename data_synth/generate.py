@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from replicate.landmarks import write_pts, write_text_atomic
+from replicate.io import write_text_atomic
+from replicate.landmarks import write_pts
 from replicate.video import VideoWriter, concat_videos
 
 from . import __version__

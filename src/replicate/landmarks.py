@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["read_pts", "write_pts", "read_annotation_folder", "write_text_atomic",
+from .io import write_text_atomic
+
+__all__ = ["read_pts", "write_pts", "read_annotation_folder",
            "IBUG68_MIRROR", "IBUG68_GROUPS", "inter_ocular"]
 
 #: Index ranges of the facial parts in the iBUG 68-point layout (0-based, end exclusive).
@@ -66,20 +67,6 @@ def inter_ocular(points: np.ndarray) -> np.ndarray:
     """
     points = np.asarray(points, dtype=float)
     return np.linalg.norm(points[..., 36, :] - points[..., 45, :], axis=-1)
-
-
-def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)  # mkstemp makes files private; results are meant to be shared
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def write_pts(path: str | os.PathLike, points: np.ndarray) -> None:

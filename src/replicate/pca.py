@@ -1,0 +1,113 @@
+"""One small PCA model, used by the shape, texture, combined and sub-trajectory group models."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["PCA"]
+
+
+class PCA:
+    """Principal component analysis by SVD of the centred data.
+
+    Parameters
+    ----------
+    n_components : int or float or None
+        An int keeps that many modes; a float in (0, 1] keeps the fewest modes whose variance
+        reaches that fraction of the total; None keeps every mode of non-zero variance.
+
+    Attributes
+    ----------
+    mean_ : (n_features,) ndarray
+    components_ : (n_components, n_features) ndarray
+        Orthonormal modes, one per row, by decreasing variance.
+    variances_ : (n_components,) ndarray
+        Variance of the data along each mode (``ddof=1``; 0 for a single sample).
+    total_variance_ : float
+        Sum of the variances of every mode, kept or not.
+
+    Notes
+    -----
+    ``fit`` never modifies its input. Modes have a deterministic sign: the largest-magnitude
+    entry of each is positive.
+    """
+
+    def __init__(self, n_components: int | float | None = None):
+        self.n_components = n_components
+
+    def fit(self, X: np.ndarray) -> "PCA":
+        """Fit to ``X``, ``(n_samples, n_features)``; returns self."""
+        X = np.asarray(X, dtype=float)
+        if X.ndim != 2 or len(X) == 0:
+            raise ValueError(f"PCA needs a non-empty 2-D array of samples, got shape {X.shape}")
+        if not np.isfinite(X).all():
+            raise ValueError("PCA input contains NaN or infinity")
+        self.mean_ = X.mean(axis=0)
+        centred = X - self.mean_
+        if len(X) > 1:
+            # the Gram matrix route is much cheaper when samples are fewer than features
+            if len(X) < X.shape[1]:
+                gram = centred @ centred.T
+                evals, evecs = np.linalg.eigh(gram)
+                order = np.argsort(evals)[::-1]
+                evals, evecs = np.clip(evals[order], 0, None), evecs[:, order]
+                keep = evals > evals[0] * 1e-12 if evals[0] > 0 else np.zeros(len(evals), bool)
+                comps = (evecs[:, keep].T @ centred) / np.sqrt(evals[keep])[:, None]
+                var = evals[keep] / (len(X) - 1)
+            else:
+                _, s, vt = np.linalg.svd(centred, full_matrices=False)
+                keep = s > s[0] * 1e-9 if s[0] > 0 else np.zeros(len(s), bool)
+                comps, var = vt[keep], s[keep] ** 2 / (len(X) - 1)
+        else:
+            comps, var = np.zeros((0, X.shape[1])), np.zeros(0)
+        self.total_variance_ = float(var.sum())
+        k = self._count(var)
+        comps, var = comps[:k], var[:k]
+        flip = np.sign(comps[np.arange(k), np.abs(comps).argmax(axis=1)]) if k else np.ones(0)
+        self.components_ = comps * flip[:, None]
+        self.variances_ = var
+        return self
+
+    def _count(self, var: np.ndarray) -> int:
+        n = self.n_components
+        if n is None:
+            return len(var)
+        if isinstance(n, (float, np.floating)):
+            if not 0 < n <= 1:
+                raise ValueError(f"n_components={n}: a variance fraction must lie in (0, 1]")
+            if self.total_variance_ == 0:
+                return 0
+            frac = np.cumsum(var) / self.total_variance_
+            return int(min(np.searchsorted(frac, n - 1e-12) + 1, len(var)))
+        if int(n) < 0:
+            raise ValueError(f"n_components={n} must not be negative")
+        return min(int(n), len(var))
+
+    @property
+    def n_components_(self) -> int:
+        """Number of modes kept."""
+        return len(self.variances_)
+
+    def transform(self, X: np.ndarray) -> np.ndarray:
+        """Parameters of ``X`` (``(..., n_features)``): ``(X - mean) @ components.T``."""
+        return (np.asarray(X, float) - self.mean_) @ self.components_.T
+
+    def inverse_transform(self, b: np.ndarray) -> np.ndarray:
+        """Reconstruction ``mean + b @ components`` of parameters ``b`` (``(..., n_components)``)."""
+        return self.mean_ + np.asarray(b, float) @ self.components_
+
+    def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """The fitted model as named arrays, for ``np.savez``."""
+        return {prefix + "mean": self.mean_, prefix + "components": self.components_,
+                prefix + "variances": self.variances_,
+                prefix + "total_variance": np.array(self.total_variance_)}
+
+    @classmethod
+    def from_arrays(cls, arrays, prefix: str = "") -> "PCA":
+        """Rebuild a fitted model from :meth:`to_arrays` output."""
+        pca = cls(n_components=None)
+        pca.mean_ = np.asarray(arrays[prefix + "mean"], float)
+        pca.components_ = np.asarray(arrays[prefix + "components"], float)
+        pca.variances_ = np.asarray(arrays[prefix + "variances"], float)
+        pca.total_variance_ = float(arrays[prefix + "total_variance"])
+        return pca
