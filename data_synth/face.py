@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import Delaunay
 
+from replicate.mesh import signed_areas
+
 __all__ = ["EXPRESSIONS", "CONTROLS", "POSE_COLUMNS", "N_LANDMARKS", "FaceGeometry"]
 
 N_LANDMARKS = 68
@@ -225,9 +227,8 @@ class FaceGeometry:
         keep = kind != "none"
         tri, kind = tri[keep], kind[keep].astype(str)
         # orient every triangle counter-clockwise in the frontal view (y down: positive area)
-        a, b, c = (self.neutral[tri[:, k], :2] for k in range(3))
-        area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-        tri[area < 0] = tri[area < 0][:, [0, 2, 1]]
+        flip = signed_areas(self.neutral[:, :2], tri) < 0
+        tri[flip] = tri[flip][:, [0, 2, 1]]
         return tri, kind
 
     def deform(self, weights) -> np.ndarray:

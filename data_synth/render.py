@@ -13,6 +13,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from replicate.mesh import pixel_maps, rasterise, signed_areas, triangle_affines
+
 from .face import EXPRESSIONS, FaceGeometry
 from .texture import ATLAS_SCALE, WRINKLE_DRIVERS, Atlas, make_atlas, make_background
 
@@ -49,8 +51,6 @@ class Renderer:
         self._atlas_xy = Atlas.to_pixels(self.geometry.neutral).astype(np.float64)
         self._is_eye = self.geometry.kind == "eye"
         self._is_hole = self._is_eye | (self.geometry.kind == "mouth")
-        self._grid_x, self._grid_y = np.meshgrid(np.arange(w, dtype=np.float32),
-                                                 np.arange(h, dtype=np.float32))
         rng = np.random.default_rng([noise_seed, 7])
         self._noise = (rng.standard_normal((16, h + 16, w + 16, 3)) * noise_sigma).astype(np.float32)
         self._noise_seed = noise_seed
@@ -60,17 +60,7 @@ class Renderer:
 
     def _affines(self, pts: np.ndarray, gaze: np.ndarray) -> np.ndarray:
         """Frame-to-atlas affine maps of every triangle, ``(n_triangles, 2, 3)``."""
-        tri = self._tri
-        q = pts[tri]                          # (nt, 3, 2) frame
-        a = self._atlas_xy[tri]               # (nt, 3, 2) atlas
-        e = np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], axis=2)   # (nt, 2, 2) columns
-        f = np.stack([a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]], axis=2)
-        det = e[:, 0, 0] * e[:, 1, 1] - e[:, 0, 1] * e[:, 1, 0]
-        det = np.where(np.abs(det) < 1e-9, 1.0, det)
-        inv = np.stack([np.stack([e[:, 1, 1], -e[:, 0, 1]], 1), np.stack([-e[:, 1, 0], e[:, 0, 0]], 1)], 1)
-        lin = f @ (inv / det[:, None, None])
-        off = a[:, 0] - np.einsum("nij,nj->ni", lin, q[:, 0])
-        m = np.concatenate([lin, off[:, :, None]], axis=2)
+        m = triangle_affines(pts, self._atlas_xy, self._tri)
         # holes: the least-squares rigid (affine) map of the head, shifted to the hole half
         src = np.c_[pts[_RIGID], np.ones(len(_RIGID))]
         rigid = np.linalg.lstsq(src, self._atlas_xy[_RIGID], rcond=None)[0].T   # (2, 3)
@@ -102,26 +92,15 @@ class Renderer:
         controls = np.asarray(controls, float)
         verts = self.geometry.deform(controls[: len(EXPRESSIONS)])
         pts, z, rot = self.geometry.project(verts, pose, self.size)
-        q = pts[self._tri]
-        area = ((q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1])
-                - (q[:, 1, 1] - q[:, 0, 1]) * (q[:, 2, 0] - q[:, 0, 0]))
-        visible = np.flatnonzero(area > 1e-3)
+        visible = np.flatnonzero(signed_areas(pts, self._tri) > 1e-3)    # cull back faces
         order = visible[np.argsort(z[self._tri[visible]].mean(axis=1), kind="stable")]
 
         x0, y0 = np.maximum(np.floor(pts.min(axis=0)).astype(int) - 1, 0)
         x1, y1 = np.minimum(np.ceil(pts.max(axis=0)).astype(int) + 2, (w, h))
         n_tri = len(self._tri)
-        ids = np.full((y1 - y0, x1 - x0), n_tri, np.int16)
-        fixed = np.round((q - (x0, y0)) * 16).astype(np.int32)
-        for t in order:
-            cv2.fillConvexPoly(ids, fixed[t], int(t), cv2.LINE_8, 4)
-
+        ids = rasterise(pts, self._tri, (y1 - y0, x1 - x0), order, origin=(x0, y0))
         m = self._affines(pts, controls[len(EXPRESSIONS):len(EXPRESSIONS) + 2])
-        m = np.concatenate([m.reshape(n_tri, 6), [[0, 0, -1e4, 0, 0, -1e4]]]).astype(np.float32)
-        coef = np.take(m, ids, axis=0)                           # (bh, bw, 6)
-        gx, gy = self._grid_x[y0:y1, x0:x1], self._grid_y[y0:y1, x0:x1]
-        map_x = coef[..., 0] * gx + coef[..., 1] * gy + coef[..., 2]
-        map_y = coef[..., 3] * gx + coef[..., 4] * gy + coef[..., 5]
+        map_x, map_y = pixel_maps(ids, m, origin=(x0, y0))
         sample = lambda img: cv2.remap(img, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
         albedo, normals, wrinkles = sample(self._albedo255), sample(self.atlas.normals), sample(self.atlas.wrinkles)
         light = (rot.T @ _LIGHT).astype(np.float32)[None]      # the light in head coordinates

@@ -11,6 +11,7 @@ from data_synth.behaviour import SCENARIOS
 from data_synth.face import CONTROLS, EXPRESSIONS, FaceGeometry
 from data_synth.generate import annotated_frames, parse_size, render_sequence, simulate
 from data_synth.render import Renderer
+from replicate.mesh import signed_areas
 from replicate.landmarks import IBUG68_MIRROR, inter_ocular, read_annotation_folder
 from replicate.video import VideoReader, video_info
 
@@ -66,9 +67,7 @@ def test_mesh_does_not_fold_under_any_expression(geometry):
     for k, name in enumerate(EXPRESSIONS):
         w = np.zeros(len(EXPRESSIONS))
         w[k] = 1.2
-        v = geometry.deform(w)[:, :2]
-        a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
-        area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+        area = signed_areas(geometry.deform(w)[:, :2], tri)
         assert (area > 0).all(), f"{name}: {np.sum(area <= 0)} skin triangles fold over"
 
 

@@ -14,7 +14,7 @@ def test_save_load_round_trip(tmp_path):
     assert meta == {"alpha": 0.5, "names": ["x"]}
     for k in arrays:
         np.testing.assert_array_equal(got[k], arrays[k])
-    with pytest.raises(ValueError, match="not a 'Other'"):
+    with pytest.raises(ValueError, match="holds a 'Thing', not a 'Other'"):
         load_model(tmp_path / "m", "Other")
     with pytest.raises(FileNotFoundError):
         load_model(tmp_path / "none", "Thing")

@@ -96,8 +96,9 @@ def load_model(path: str | os.PathLike, kind: str) -> tuple[dict[str, np.ndarray
         if not f.is_file():
             raise FileNotFoundError(f"{f}: missing; a saved model is a .npz and a .json side by side")
     meta = json.loads(js.read_text())
-    if meta.pop("kind", None) != kind:
-        raise ValueError(f"{js}: holds a {meta.get('kind')!r}, not a {kind!r}")
+    found = meta.pop("kind", None)
+    if found != kind:
+        raise ValueError(f"{js}: holds a {found!r}, not a {kind!r}")
     with np.load(npz, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     return arrays, meta

@@ -1,0 +1,217 @@
+"""Fitting an appearance model to one image: Cootes' search with a learned linear update.
+
+The search varies ``p = [c, t]``: the appearance parameters and a small similarity ``t =
+(da, db, dx, dy)`` applied in the model frame, ``D(t) = [[1 + da, -db, dx], [db, 1 + da, dy]]``.
+The residual ``r(p)`` is the normalised texture sampled from the image under the current shape
+minus the model's texture. Its derivative, estimated numerically by displacing the training
+frames from their known parameters and averaged over the training set, gives the update
+``δp = R r`` with ``R = J⁺``. Each iteration tries the steps 1, 0.5 and 0.25 of ``δp`` and keeps
+the first that lowers the error.
+
+References
+----------
+Cootes, Edwards & Taylor, "Active appearance models", ECCV 1998 (and IEEE PAMI 2001);
+METHOD.md §2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..procrustes import compose_similarity, invert_similarity
+from .model import AAM
+from .warp import normalise, sample_at
+
+__all__ = ["AAMFitter", "FitResult"]
+
+
+def _similarity_step(t: np.ndarray) -> np.ndarray:
+    da, db, dx, dy = t
+    return np.array([[1 + da, -db, dx], [db, 1 + da, dy]])
+
+
+@dataclass
+class FitResult:
+    """The outcome of one search, with its per-iteration history.
+
+    Attributes
+    ----------
+    c : (n_params,) ndarray
+        Appearance parameters.
+    T : (2, 3) ndarray
+        Similarity from the model frame to the image.
+    shape : (n_points, 2) ndarray
+        The fitted landmarks, (x, y) pixels.
+    error : float
+        Mean squared difference between the normalised image texture and the model's.
+    gain, offset : float
+        Photometric normalisation of the image texture (``image ≈ gain * g + offset``).
+    n_iterations : int
+        Iterations run.
+    history_error : (n_iterations + 1,) ndarray
+        The error before the first iteration and after each.
+    history_c : (n_iterations + 1, n_params) ndarray
+    history_T : (n_iterations + 1, 2, 3) ndarray
+    """
+
+    c: np.ndarray
+    T: np.ndarray
+    shape: np.ndarray
+    error: float
+    gain: float
+    offset: float
+    n_iterations: int
+    history_error: np.ndarray = field(repr=False)
+    history_c: np.ndarray = field(repr=False)
+    history_T: np.ndarray = field(repr=False)
+
+
+class AAMFitter:
+    """Cootes' AAM search for one model.
+
+    Parameters
+    ----------
+    model : AAM
+        A built model.
+    max_iterations : int
+        Iterations per search.
+    tol : float
+        Stop when an iteration lowers the error by less than this fraction.
+    clamp : float
+        Appearance parameters are kept within ``±clamp`` standard deviations.
+
+    Attributes
+    ----------
+    update_ : (n_params + 4, n_samples) ndarray
+        The learned update matrix ``R``.
+    training_errors_ : (n_images,) ndarray
+        The error of each training frame at its annotated parameters.
+    displaced_errors_ : (4 n_images,) ndarray
+        The error of each training frame with its face misplaced by ``FAIL_SHIFT`` of its width
+        (left, right, up, down): what a failed fit looks like.
+    """
+
+    #: Displacements used to estimate the derivatives: multiples of each appearance parameter's
+    #: standard deviation, and of the similarity's (scale/rotation, model-frame pixels).
+    C_STEPS = (-0.5, -0.25, 0.25, 0.5)
+    T_STEPS = ((-0.05, -0.02, 0.02, 0.05), (-0.05, -0.02, 0.02, 0.05), (-3, -1, 1, 3), (-3, -1, 1, 3))
+    #: Misplacement, as a fraction of the face width, that counts as a failed fit.
+    FAIL_SHIFT = 0.05
+
+    def __init__(self, model: AAM, max_iterations: int = 30, tol: float = 1e-4, clamp: float = 3.0):
+        self.model = model
+        self.max_iterations = max_iterations
+        self.tol = tol
+        self.clamp = clamp
+
+    # --- residuals -----------------------------------------------------------------------------
+    def residual(self, grey: np.ndarray, c: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """Normalised image texture minus model texture at ``(c, T)``; also gain and offset."""
+        m = self.model
+        g, gain, offset = normalise(sample_at(grey, m.sample_positions(c, T)))
+        return g - m.texture(c), gain, offset
+
+    # --- learning the update ---------------------------------------------------------------------
+    def train(self, images, shapes) -> "AAMFitter":
+        """Estimate the update matrix from the annotated training frames.
+
+        Parameters
+        ----------
+        images : sequence of (height, width[, 3]) ndarray
+        shapes : (n_images, n_points, 2) array_like
+            Their landmarks, (x, y) pixels.
+
+        Returns
+        -------
+        self
+        """
+        m = self.model
+        n_c = m.n_params
+        sd = m.param_std_
+        num = np.zeros((m.frame_.n_samples, n_c + 4))
+        den = np.zeros(n_c + 4)
+        errors, displaced = [], []
+        for image, pts in zip(images, shapes):
+            grey = m.prepare(image)
+            enc = m.encode(grey, pts, prepared=True)
+            c0, T0 = enc["c"], enc["T"]
+            r0 = self.residual(grey, c0, T0)[0]
+            errors.append(float(np.mean(r0 ** 2)))
+            width = np.ptp(np.asarray(pts)[:, 0])
+            for shift in ((1, 0), (-1, 0), (0, 1), (0, -1)):   # misplaced by FAIL_SHIFT of the width
+                T = T0.copy()
+                T[:, 2] += np.multiply(shift, self.FAIL_SHIFT * width)
+                displaced.append(float(np.mean(self.residual(grey, c0, T)[0] ** 2)))
+            for k in range(n_c):
+                for step in self.C_STEPS:
+                    c = c0.copy()
+                    c[k] += step * sd[k]
+                    num[:, k] += (self.residual(grey, c, T0)[0] - r0) * (step * sd[k])
+                    den[k] += (step * sd[k]) ** 2
+            for j, steps in enumerate(self.T_STEPS):
+                for step in steps:
+                    t = np.zeros(4)
+                    t[j] = step
+                    T = compose_similarity(T0, _similarity_step(t))
+                    num[:, n_c + j] += (self.residual(grey, c0, T)[0] - r0) * step
+                    den[n_c + j] += step ** 2
+        self.jacobian_ = num / den
+        self.update_ = np.linalg.pinv(self.jacobian_)
+        self.training_errors_ = np.array(errors)
+        self.displaced_errors_ = np.array(displaced)
+        return self
+
+    # --- searching -------------------------------------------------------------------------------
+    def _apply(self, c: np.ndarray, T: np.ndarray, delta: np.ndarray, k: float):
+        """Undo the displacement ``k * delta`` predicted from a residual."""
+        n_c = self.model.n_params
+        bound = self.clamp * self.model.param_std_
+        c_new = np.clip(c - k * delta[:n_c], -bound, bound)
+        T_new = compose_similarity(T, invert_similarity(_similarity_step(k * delta[n_c:])))
+        return c_new, T_new
+
+    def fit(self, grey: np.ndarray, c0: np.ndarray, T0: np.ndarray, max_iterations: int | None = None) -> FitResult:
+        """Search from ``(c0, T0)``.
+
+        Parameters
+        ----------
+        grey : (height, width) float32 ndarray
+            The frame as returned by ``model.prepare``.
+        c0 : (n_params,) ndarray
+            Starting appearance parameters.
+        T0 : (2, 3) ndarray
+            Starting similarity, model frame to image.
+        max_iterations : int, optional
+            Overrides the fitter's setting (the global search uses short runs).
+
+        Returns
+        -------
+        FitResult
+        """
+        iters = self.max_iterations if max_iterations is None else max_iterations
+        c, T = np.asarray(c0, float), np.asarray(T0, float)
+        r, gain, offset = self.residual(grey, c, T)
+        err = float(np.mean(r ** 2))
+        hist_e, hist_c, hist_T = [err], [c], [T]
+        for _ in range(iters):
+            delta = self.update_ @ r
+            for k in (1.0, 0.5, 0.25):
+                c_new, T_new = self._apply(c, T, delta, k)
+                r_new, g_new, o_new = self.residual(grey, c_new, T_new)
+                err_new = float(np.mean(r_new ** 2))
+                if err_new < err:
+                    break
+            else:
+                break                                   # no step lowers the error: converged
+            improvement = (err - err_new) / max(err, 1e-12)
+            c, T, r, err, gain, offset = c_new, T_new, r_new, err_new, g_new, o_new
+            hist_e.append(err)
+            hist_c.append(c)
+            hist_T.append(T)
+            if improvement < self.tol:
+                break
+        return FitResult(c=c, T=T, shape=self.model.shape(c, T), error=err, gain=gain, offset=offset,
+                         n_iterations=len(hist_e) - 1, history_error=np.array(hist_e),
+                         history_c=np.array(hist_c), history_T=np.array(hist_T))

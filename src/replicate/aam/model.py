@@ -1,0 +1,252 @@
+"""The active appearance model: shape, texture and combined PCA, synthesis and encoding.
+
+Shapes are ``(n_points, 2)`` arrays in (x, y) pixel order. The *model frame* is the mean shape
+scaled so that the face covers about ``n_pixels`` pixels of the *reference frame*, the image in
+which textures live; a similarity ``T`` (a ``(2, 3)`` matrix, see :mod:`replicate.procrustes`)
+places a model-frame shape in an image.
+
+References
+----------
+Cootes, Edwards & Taylor, "Active appearance models", ECCV 1998; Bettinger & Cootes, FG 2004,
+§3.1 and equation (1); METHOD.md §2.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..io import load_model, save_model
+from ..mesh import triangulate, warp_mesh
+from ..pca import PCA
+from ..procrustes import align_similarity, apply_similarity, generalised_procrustes
+from .warp import ReferenceFrame, to_grey
+
+__all__ = ["AAM"]
+
+
+def _validate(images, shapes, names):
+    shapes = np.asarray(shapes, dtype=float)
+    n = len(images)
+    names = list(names) if names is not None else [f"training image {i}" for i in range(n)]
+    if n < 2:
+        raise ValueError(f"an appearance model needs at least 2 annotated frames, got {n}; "
+                         "annotate more frames (about 100 spread over the video is typical)")
+    if shapes.ndim != 3 or shapes.shape[0] != n or shapes.shape[2] != 2:
+        raise ValueError(f"shapes of shape {shapes.shape}: expected ({n}, n_points, 2), one per image")
+    if shapes.shape[1] < 3:
+        raise ValueError(f"{shapes.shape[1]} points per shape: at least 3 are needed for a mesh")
+    size = images[0].shape[:2]
+    for name, im, pts in zip(names, images, shapes):
+        if im.shape[:2] != size:
+            raise ValueError(f"{name}: frame of size {im.shape[1]}x{im.shape[0]}, but the first is "
+                             f"{size[1]}x{size[0]}; every training frame must have the same size")
+        if not np.isfinite(pts).all():
+            raise ValueError(f"{name}: its annotation has NaN or infinite coordinates")
+        if (pts < 0).any() or (pts[:, 0] > size[1] - 1).any() or (pts[:, 1] > size[0] - 1).any():
+            raise ValueError(f"{name}: annotated points lie outside the {size[1]}x{size[0]} frame; "
+                             "check the annotation's coordinates (x, y in pixels)")
+    return shapes, names
+
+
+class AAM:
+    """A combined shape and texture appearance model.
+
+    Parameters
+    ----------
+    shape_variance, texture_variance, combined_variance : float
+        Fraction of variance kept by each PCA.
+    n_pixels : int
+        Approximate number of texture samples (pixels of the reference frame inside the face).
+    smoothing : float
+        Standard deviation, in pixels, of the Gaussian blur applied to grey frames before
+        sampling; it widens the fitter's basin of convergence.
+
+    Attributes
+    ----------
+    mean_shape_ : (n_points, 2) ndarray
+        The model-frame mean shape, centred at the origin.
+    triangles_ : (n_triangles, 3) int ndarray
+    shape_pca_, texture_pca_, combined_pca_ : PCA
+    shape_weight_ : float
+        ``r`` with ``r² = Σλ_g / Σλ_s``, weighting shape against texture in the combined model.
+    frame_ : ReferenceFrame
+        The reference frame and its sampling pattern.
+    training_params_ : (n_images, n_params) ndarray
+        The appearance parameters ``c`` of the training frames.
+    """
+
+    def __init__(self, shape_variance: float = 0.98, texture_variance: float = 0.98,
+                 combined_variance: float = 0.98, n_pixels: int = 3000, smoothing: float = 1.0):
+        self.shape_variance = shape_variance
+        self.texture_variance = texture_variance
+        self.combined_variance = combined_variance
+        self.n_pixels = n_pixels
+        self.smoothing = smoothing
+
+    # --- building ---------------------------------------------------------------------------
+    def fit(self, images, shapes, names=None) -> "AAM":
+        """Build the model from annotated frames.
+
+        Parameters
+        ----------
+        images : sequence of (height, width[, 3]) uint8 ndarray
+            Training frames, all of one size (BGR or grey).
+        shapes : (n_images, n_points, 2) array_like
+            Their landmarks, (x, y) pixels.
+        names : sequence of str, optional
+            Names of the frames (e.g. their .pts files), used in error messages.
+
+        Returns
+        -------
+        self
+        """
+        shapes, names = _validate(images, shapes, names)
+        mean, aligned = generalised_procrustes(shapes)
+        tri = triangulate(mean)
+        # scale the unit mean so that the face covers about n_pixels reference pixels
+        area = 0.5 * np.abs(np.cross(mean[tri[:, 1]] - mean[tri[:, 0]], mean[tri[:, 2]] - mean[tri[:, 0]])).sum()
+        k = np.sqrt(self.n_pixels / area)
+        self.mean_shape_ = mean * k
+        self.triangles_ = tri
+        self.frame_ = ReferenceFrame(self.mean_shape_, tri)
+        self.shape_pca_ = PCA(self.shape_variance).fit((aligned * k).reshape(len(shapes), -1))
+        grey = [self.prepare(im) for im in images]
+        textures = np.stack([self.frame_.sample_normalised(g, s)[0] for g, s in zip(grey, shapes)])
+        self.texture_pca_ = PCA(self.texture_variance).fit(textures)
+        b_s = self.shape_pca_.transform((aligned * k).reshape(len(shapes), -1))
+        b_g = self.texture_pca_.transform(textures)
+        total_s = self.shape_pca_.total_variance_
+        self.shape_weight_ = float(np.sqrt(self.texture_pca_.total_variance_ / total_s)) if total_s > 0 else 1.0
+        self.combined_pca_ = PCA(self.combined_variance).fit(np.c_[self.shape_weight_ * b_s, b_g])
+        self.training_params_ = self.combined_pca_.transform(np.c_[self.shape_weight_ * b_s, b_g])
+        self._precompute()
+        return self
+
+    @property
+    def n_params(self) -> int:
+        """Number of appearance parameters ``c``."""
+        return self.combined_pca_.n_components_
+
+    @property
+    def param_std_(self) -> np.ndarray:
+        """Standard deviation of each appearance parameter over the training set, ``(n_params,)``."""
+        return np.sqrt(self.combined_pca_.variances_)
+
+    def prepare(self, image: np.ndarray) -> np.ndarray:
+        """A frame as the model samples it: grey float32, blurred by ``smoothing``."""
+        return to_grey(image, self.smoothing)
+
+    # --- the model's equations ----------------------------------------------------------------
+    def _precompute(self) -> None:
+        """Compose the three PCAs into direct linear maps from ``c``: the fitter's hot path."""
+        comps, mean_b = self.combined_pca_.components_, self.combined_pca_.mean_
+        n_s, r = self.shape_pca_.n_components_, self.shape_weight_
+        ps, pg = self.shape_pca_.components_, self.texture_pca_.components_
+        self._shape0 = self.shape_pca_.mean_ + (mean_b[:n_s] / r) @ ps          # (2 n_points,)
+        self._shapeA = (comps[:, :n_s] / r) @ ps                                # (n_params, 2 n_points)
+        self._tex0 = self.texture_pca_.mean_ + mean_b[n_s:] @ pg               # (n_samples,)
+        self._texA = comps[:, n_s:] @ pg                                        # (n_params, n_samples)
+        w = self.frame_.weight_matrix()                                          # (n_samples, n_points)
+        self._pos0 = w @ self._shape0.reshape(-1, 2)
+        self._posA = np.einsum("sp,kpd->ksd", w, self._shapeA.reshape(len(comps), -1, 2))
+
+    def sample_positions(self, c: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """Image positions ``(n_samples, 2)`` of the texture samples for parameters ``c`` placed by ``T``."""
+        local = self._pos0 + np.tensordot(c, self._posA, axes=1)
+        return local @ T[:, :2].T + T[:, 2]
+
+    def model_shape(self, c: np.ndarray) -> np.ndarray:
+        """Model-frame shape(s) of appearance parameters ``c`` ``(..., n_params)``: ``(..., n_points, 2)``."""
+        c = np.asarray(c, float)
+        return (self._shape0 + c @ self._shapeA).reshape(*c.shape[:-1], -1, 2)
+
+    def texture(self, c: np.ndarray) -> np.ndarray:
+        """Normalised shape-free texture(s) of ``c`` ``(..., n_params)``: ``(..., n_samples)``."""
+        return self._tex0 + np.asarray(c, float) @ self._texA
+
+    def shape(self, c: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """Image shape of parameters ``c`` ``(n_params,)`` placed by similarity ``T``: ``(n_points, 2)``."""
+        return apply_similarity(T, self.model_shape(c))
+
+    # --- encoding and synthesis --------------------------------------------------------------
+    def encode(self, image: np.ndarray, points: np.ndarray, prepared: bool = False) -> dict:
+        """Appearance parameters of a frame whose landmarks are known (projection, no search).
+
+        Parameters
+        ----------
+        image : (height, width[, 3]) ndarray
+            The frame (or, with ``prepared=True``, the output of :meth:`prepare`).
+        points : (n_points, 2) ndarray
+            Its landmarks, (x, y) pixels.
+
+        Returns
+        -------
+        dict
+            ``c`` ``(n_params,)``, ``T`` ``(2, 3)`` (model frame to image), ``gain`` and
+            ``offset`` (the frame's texture is ``gain * g + offset``).
+        """
+        points = np.asarray(points, float)
+        grey = image if prepared else self.prepare(image)
+        T = align_similarity(self.mean_shape_, points)
+        inv = align_similarity(points, self.mean_shape_)
+        x = apply_similarity(inv, points).reshape(-1)
+        g, gain, offset = self.frame_.sample_normalised(grey, points)
+        b = np.r_[self.shape_weight_ * self.shape_pca_.transform(x), self.texture_pca_.transform(g)]
+        return {"c": self.combined_pca_.transform(b), "T": T, "gain": gain, "offset": offset}
+
+    def synthesise(self, c: np.ndarray, T: np.ndarray, size: tuple[int, int],
+                   background: np.ndarray | float = 0.0, gain: float = 40.0, offset: float = 128.0) -> np.ndarray:
+        """Render the face of parameters ``c`` placed by ``T`` into a grey frame.
+
+        Parameters
+        ----------
+        c : (n_params,) ndarray
+        T : (2, 3) ndarray
+            Similarity from the model frame to the image.
+        size : (int, int)
+            Frame ``(width, height)``.
+        background : float or (height, width) ndarray
+            What lies outside the face.
+        gain, offset : float
+            Grey levels of the texture: ``gain * g + offset`` (the model texture is normalised).
+
+        Returns
+        -------
+        (height, width) uint8 ndarray
+        """
+        ref = self.frame_.to_image(gain * self.texture(c) + offset)
+        dst = self.shape(c, T)
+        w, h = size
+        face, mask = warp_mesh(ref, self.frame_.points, dst, self.triangles_, (h, w))
+        out = np.broadcast_to(np.asarray(background, np.float32), (h, w)).copy()
+        out[mask] = face[mask]
+        return np.clip(np.round(out), 0, 255).astype(np.uint8)
+
+    # --- persistence ---------------------------------------------------------------------------
+    def save(self, path) -> None:
+        """Save as ``path.npz`` + ``path.json`` (no pickle)."""
+        arrays = {"mean_shape": self.mean_shape_, "triangles": self.triangles_,
+                  "training_params": self.training_params_,
+                  **self.shape_pca_.to_arrays("shape_"), **self.texture_pca_.to_arrays("texture_"),
+                  **self.combined_pca_.to_arrays("combined_")}
+        meta = {"shape_variance": self.shape_variance, "texture_variance": self.texture_variance,
+                "combined_variance": self.combined_variance, "n_pixels": self.n_pixels,
+                "smoothing": self.smoothing, "shape_weight": self.shape_weight_}
+        save_model(path, "AAM", arrays, meta)
+
+    @classmethod
+    def load(cls, path) -> "AAM":
+        """Load a model written by :meth:`save`."""
+        arrays, meta = load_model(path, "AAM")
+        model = cls(**{k: meta[k] for k in ("shape_variance", "texture_variance", "combined_variance",
+                                             "n_pixels", "smoothing")})
+        model.mean_shape_ = arrays["mean_shape"]
+        model.triangles_ = arrays["triangles"].astype(np.int64)
+        model.training_params_ = arrays["training_params"]
+        model.shape_pca_ = PCA.from_arrays(arrays, "shape_")
+        model.texture_pca_ = PCA.from_arrays(arrays, "texture_")
+        model.combined_pca_ = PCA.from_arrays(arrays, "combined_")
+        model.shape_weight_ = meta["shape_weight"]
+        model.frame_ = ReferenceFrame(model.mean_shape_, model.triangles_)
+        model._precompute()
+        return model

@@ -1,0 +1,157 @@
+"""Tracking a face through a video with an appearance model (paper §3.2).
+
+Frame 0 starts from its annotation; each later frame starts from the previous result. After each
+fit the grey-level error against the model decides failure, by a threshold learned from the
+training residuals; on failure a global search tries several starts over position, scale and
+rotation and keeps the best.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+
+from ..procrustes import compose_similarity, similarity_params
+from .fitter import AAMFitter, FitResult
+
+__all__ = ["AAMTracker", "TrackResult"]
+
+
+@dataclass
+class TrackResult:
+    """Per-frame results of tracking a video.
+
+    Attributes
+    ----------
+    c : (n_frames, n_params) ndarray
+        The appearance trajectory ``Y``.
+    T : (n_frames, 2, 3) ndarray
+        Similarity (model frame to image) per frame.
+    shapes : (n_frames, n_points, 2) ndarray
+        Tracked landmarks, (x, y) pixels.
+    errors : (n_frames,) ndarray
+        Final grey-level error per frame.
+    global_search : (n_frames,) bool ndarray
+        Whether a global search ran for the frame.
+    n_iterations : (n_frames,) int ndarray
+    gain, offset : (n_frames,) ndarray
+        Texture normalisation per frame.
+    """
+
+    c: np.ndarray
+    T: np.ndarray
+    shapes: np.ndarray
+    errors: np.ndarray
+    global_search: np.ndarray
+    n_iterations: np.ndarray
+    gain: np.ndarray
+    offset: np.ndarray
+
+    @property
+    def pose(self) -> np.ndarray:
+        """``(n_frames, 4)``: scale, rotation (degrees), tx, ty of each frame's similarity."""
+        return np.stack([similarity_params(T) for T in self.T])
+
+
+class AAMTracker:
+    """Run an :class:`AAMFitter` frame after frame, with failure detection and global search.
+
+    Parameters
+    ----------
+    fitter : AAMFitter
+        A trained fitter.
+    threshold : float, optional
+        Error above which a fit has failed. By default it is learned from the training
+        residuals: the geometric mean of the 95th percentile of the training frames' errors at
+        their annotations and the median error of the same frames with the face misplaced by
+        5% of its width (:attr:`AAMFitter.displaced_errors_`), halfway between a good fit and
+        a failed one on a log scale.
+    shifts : sequence of float
+        Offsets of the global search starts, as fractions of the face width, in x and in y.
+    scales : sequence of float
+        Relative scales of the starts.
+    rotations : sequence of float
+        Rotations of the starts, in degrees.
+    coarse_iterations : int
+        Iterations from each start before the best few are refined.
+    """
+
+    def __init__(self, fitter: AAMFitter, threshold: float | None = None,
+                 shifts=(-0.3, -0.15, 0.0, 0.15, 0.3), scales=(0.9, 1.0, 1.1), rotations=(-12.0, 0.0, 12.0),
+                 coarse_iterations: int = 4):
+        self.fitter = fitter
+        self.threshold = threshold if threshold is not None else float(np.sqrt(
+            np.percentile(fitter.training_errors_, 95) * np.median(fitter.displaced_errors_)))
+        self.shifts, self.scales, self.rotations = shifts, scales, rotations
+        self.coarse_iterations = coarse_iterations
+
+    def _starts(self, T: np.ndarray) -> list[np.ndarray]:
+        """Similarities around ``T``: shifted in the image, scaled and rotated about the face centre."""
+        model = self.fitter.model
+        width = np.ptp(model.mean_shape_[:, 0]) * np.hypot(T[0, 0], T[1, 0])
+        starts = []
+        for s in self.scales:
+            for a in np.radians(self.rotations):
+                turn = np.array([[s * np.cos(a), -s * np.sin(a), 0], [s * np.sin(a), s * np.cos(a), 0]])
+                base = compose_similarity(T, turn)
+                for dx in self.shifts:
+                    for dy in self.shifts:
+                        start = base.copy()
+                        start[:, 2] += (dx * width, dy * width)
+                        starts.append(start)
+        return starts
+
+    def global_search(self, grey: np.ndarray, c: np.ndarray, T: np.ndarray, keep: int = 3) -> FitResult:
+        """Best fit over starts around ``T``, each begun from ``c`` and from the mean face."""
+        f = self.fitter
+        zero = np.zeros_like(c)
+        coarse = [f.fit(grey, c0, T0, self.coarse_iterations) for T0 in self._starts(T) for c0 in (c, zero)]
+        coarse.sort(key=lambda r: r.error)
+        return min((f.fit(grey, r.c, r.T) for r in coarse[:keep]), key=lambda r: r.error)
+
+    def track(self, frames: Iterable[np.ndarray], first_shape: np.ndarray, n_frames: int | None = None,
+              progress: bool = True) -> TrackResult:
+        """Track a face through ``frames``.
+
+        Parameters
+        ----------
+        frames : iterable of (height, width[, 3]) ndarray
+            The video, from its first frame (e.g. a :class:`replicate.video.VideoReader`).
+        first_shape : (n_points, 2) ndarray
+            The landmarks of the first frame (its annotation), (x, y) pixels.
+        n_frames : int, optional
+            Length, for the progress bar.
+        progress : bool
+            Show a progress bar.
+
+        Returns
+        -------
+        TrackResult
+        """
+        from tqdm.auto import tqdm
+
+        model, f = self.fitter.model, self.fitter
+        out: dict[str, list] = {k: [] for k in ("c", "T", "shapes", "errors", "global_search",
+                                                "n_iterations", "gain", "offset")}
+        c = T = None
+        for i, frame in enumerate(tqdm(frames, total=n_frames, desc="tracking", unit="frame", disable=not progress)):
+            grey = model.prepare(frame)
+            if i == 0:
+                enc = model.encode(grey, first_shape, prepared=True)
+                c, T = enc["c"], enc["T"]
+            result = f.fit(grey, c, T)
+            searched = result.error > self.threshold
+            if searched:
+                best = self.global_search(grey, c, T)
+                if best.error < result.error:
+                    result = best
+            c, T = result.c, result.T
+            for key, value in (("c", c), ("T", T), ("shapes", result.shape), ("errors", result.error),
+                               ("global_search", searched), ("n_iterations", result.n_iterations),
+                               ("gain", result.gain), ("offset", result.offset)):
+                out[key].append(value)
+        if c is None:
+            raise ValueError("the video has no frames to track")
+        return TrackResult(**{k: np.array(v) for k, v in out.items()})

@@ -1,0 +1,275 @@
+"""The baseline: Campbell et al.'s second-order autoregressive process (paper section 4).
+
+:class:`AR2Process` is the process (its coefficients, simulation, stability, stationary moments);
+:func:`fit_ar2` is its maximum-likelihood estimator. The split follows statsmodels' ``VARProcess``
+and ``VAR``.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import scipy.linalg
+
+from replicate.io import load_model, save_model
+
+__all__ = ["AR2Process", "fit_ar2"]
+
+_KIND = "AR2Process"
+
+
+def _as_trajectory(Y, name: str, min_frames: int) -> np.ndarray:
+    """``Y`` as a finite float ``(n_frames, d)`` array with ``d >= 1`` and at least ``min_frames`` rows."""
+    Y = np.asarray(Y, dtype=float)
+    if Y.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D (n_frames, d) array, got shape {Y.shape}; "
+                         f"reshape a single dimension with {name}[:, None]")
+    if Y.shape[1] < 1:
+        raise ValueError(f"{name} has d=0 dimensions; it needs at least 1 column")
+    if len(Y) < min_frames:
+        raise ValueError(f"{name} has {len(Y)} frames; at least {min_frames} are needed")
+    if not np.isfinite(Y).all():
+        raise ValueError(f"{name} contains NaN or infinity; drop or interpolate those frames first")
+    return Y
+
+
+def _sequence_lengths(lengths, n_frames: int, name: str, min_length: int = 1) -> np.ndarray:
+    """Validated ``(n_sequences,)`` int array of sequence lengths summing to ``n_frames``."""
+    if lengths is None:
+        return np.array([n_frames])
+    arr = np.asarray(lengths)
+    if arr.ndim != 1 or len(arr) == 0 or not np.issubdtype(arr.dtype, np.integer):
+        raise ValueError(f"{name} must be a non-empty 1-D sequence of integers, got {lengths!r}")
+    if (arr < min_length).any():
+        raise ValueError(f"{name} has sequences shorter than {min_length} frames "
+                         f"(shortest: {arr.min()}); drop or merge them")
+    if arr.sum() != n_frames:
+        raise ValueError(f"{name} sums to {arr.sum()} but the data have {n_frames} frames; "
+                         f"the lengths of the concatenated sequences must add up to the frame count")
+    return arr
+
+
+def _position_in_sequence(lengths: np.ndarray) -> np.ndarray:
+    """``(n_frames,)`` index of each frame within its own sequence."""
+    starts = np.cumsum(lengths) - lengths
+    return np.arange(lengths.sum()) - np.repeat(starts, lengths)
+
+
+def _symmetric_sqrt(C: np.ndarray) -> np.ndarray:
+    """Symmetric square root of a covariance, clipping the tiny negative eigenvalues of round-off."""
+    evals, evecs = np.linalg.eigh((C + C.T) / 2)
+    return (evecs * np.sqrt(np.clip(evals, 0, None))) @ evecs.T
+
+
+class AR2Process:
+    """A second-order vector autoregressive process (paper equation 3).
+
+    ``y_k - mean = A2 (y_{k-2} - mean) + A1 (y_{k-1} - mean) + B0 w_k``, with ``w_k ~ N(0, I)``.
+
+    Parameters
+    ----------
+    mean : (d,) ndarray
+    A1, A2 : (d, d) ndarray
+        Coefficients of lag 1 and lag 2.
+    B0 : (d, d) ndarray
+        Noise gain; the innovation covariance is ``B0 @ B0.T``.
+    residual_cov : (d, d) ndarray, optional
+        The fit's residual covariance ``C`` (maximum likelihood, divided by the number of
+        transitions); set by :func:`fit_ar2`, None for a hand-built process.
+    n_frames, n_transitions : int, optional
+        Frames and transitions (frames with two predecessors in the same sequence) the fit used.
+
+    References
+    ----------
+    Bettinger & Cootes (FG 2004), section 4, equation 3; Campbell et al. (2001).
+    """
+
+    def __init__(self, mean, A1, A2, B0, *, residual_cov=None, n_frames: int | None = None,
+                 n_transitions: int | None = None):
+        mean = np.asarray(mean, dtype=float)
+        if mean.ndim != 1 or len(mean) == 0:
+            raise ValueError(f"mean must be a non-empty (d,) vector, got shape {mean.shape}")
+        d = len(mean)
+        mats = {"A1": A1, "A2": A2, "B0": B0}
+        if residual_cov is not None:
+            mats["residual_cov"] = residual_cov
+        for key, value in mats.items():
+            value = np.asarray(value, dtype=float)
+            if value.shape != (d, d):
+                raise ValueError(f"{key} must have shape ({d}, {d}) to match mean, got {value.shape}")
+            mats[key] = value
+        for key, value in {"mean": mean, **mats}.items():
+            if not np.isfinite(value).all():
+                raise ValueError(f"{key} contains NaN or infinity")
+        self.mean, self.A1, self.A2, self.B0 = mean, mats["A1"], mats["A2"], mats["B0"]
+        self.residual_cov = mats.get("residual_cov")
+        # plain ints, so that save() can write them to JSON
+        self.n_frames = None if n_frames is None else int(n_frames)
+        self.n_transitions = None if n_transitions is None else int(n_transitions)
+
+    @property
+    def dim(self) -> int:
+        """Number of dimensions ``d``."""
+        return len(self.mean)
+
+    def companion(self) -> np.ndarray:
+        """The ``(2d, 2d)`` companion matrix ``[[A1, A2], [I, 0]]`` of the state ``[x_k; x_{k-1}]``."""
+        d = self.dim
+        return np.block([[self.A1, self.A2], [np.eye(d), np.zeros((d, d))]])
+
+    def spectral_radius(self) -> float:
+        """Largest modulus of the companion matrix's eigenvalues."""
+        return float(np.abs(np.linalg.eigvals(self.companion())).max())
+
+    def is_stable(self) -> bool:
+        """True if the spectral radius is below 1, so the process has a stationary distribution."""
+        return self.spectral_radius() < 1
+
+    def simulate(self, n: int, rng=None, initial=None) -> np.ndarray:
+        """Generate ``n`` frames of equation 3.
+
+        Parameters
+        ----------
+        n : int
+            Number of frames returned, the two initial ones included; at least 2.
+        rng : None, int or numpy.random.Generator
+            Seed or generator for ``np.random.default_rng``.
+        initial : (2, d) ndarray, optional
+            The first two frames. The paper starts "from the first two training points"
+            (pass ``Y[:2]``); the default is two copies of the mean.
+
+        Returns
+        -------
+        (n, d) ndarray
+            The trajectory; rows 0 and 1 are ``initial``. An unstable process diverges (see
+            :meth:`is_stable`).
+
+        References
+        ----------
+        Bettinger & Cootes (FG 2004), section 4, equation 3 and Figure 5.
+        """
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+            raise ValueError(f"n={n!r}: simulate needs an integer of at least 2 frames "
+                             f"(the two initial frames are part of the output)")
+        d = self.dim
+        if initial is None:
+            initial = np.tile(self.mean, (2, 1))
+        initial = np.asarray(initial, dtype=float)
+        if initial.shape != (2, d) or not np.isfinite(initial).all():
+            raise ValueError(f"initial must be a finite (2, {d}) array of the first two frames, "
+                             f"got shape {initial.shape}")
+        rng = np.random.default_rng(rng)
+        x = np.empty((n, d))
+        x[:2] = initial - self.mean
+        x[2:] = rng.standard_normal((n - 2, d)) @ self.B0.T
+        # [x_{k-2}, x_{k-1}] flattened times G gives A2 x_{k-2} + A1 x_{k-1}: one mat-vec per step
+        G = np.vstack([self.A2.T, self.A1.T])
+        flat = x.reshape(-1)
+        for k in range(2, n):
+            x[k] += flat[(k - 2) * d:k * d] @ G
+        return x + self.mean
+
+    def stationary_covariance(self) -> np.ndarray:
+        """The ``(d, d)`` covariance of ``y_k`` under the stationary distribution.
+
+        Solves the discrete Lyapunov equation ``P = F P F^T + Q`` of the companion form, with
+        ``Q = blockdiag(B0 B0^T, 0)``, and returns the top-left block of ``P``.
+
+        Raises
+        ------
+        ValueError
+            If the process is unstable, so no stationary distribution exists.
+        """
+        if not self.is_stable():
+            raise ValueError(f"the process is unstable (spectral radius {self.spectral_radius():.4g} "
+                             f">= 1); it has no stationary covariance")
+        d = self.dim
+        Q = np.zeros((2 * d, 2 * d))
+        Q[:d, :d] = self.B0 @ self.B0.T
+        P = scipy.linalg.solve_discrete_lyapunov(self.companion(), Q)
+        return (P[:d, :d] + P[:d, :d].T) / 2
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Save as ``path.npz`` + ``path.json`` (see :func:`replicate.io.save_model`)."""
+        arrays = {"mean": self.mean, "A1": self.A1, "A2": self.A2, "B0": self.B0}
+        if self.residual_cov is not None:
+            arrays["residual_cov"] = self.residual_cov
+        save_model(path, _KIND, arrays, {"n_frames": self.n_frames, "n_transitions": self.n_transitions})
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "AR2Process":
+        """Load a process written by :meth:`save`."""
+        arrays, meta = load_model(path, _KIND)
+        return cls(arrays["mean"], arrays["A1"], arrays["A2"], arrays["B0"],
+                   residual_cov=arrays.get("residual_cov"), n_frames=meta.get("n_frames"),
+                   n_transitions=meta.get("n_transitions"))
+
+    def __repr__(self) -> str:
+        return f"AR2Process(d={self.dim}, spectral_radius={self.spectral_radius():.4f})"
+
+
+def fit_ar2(Y, lengths=None) -> AR2Process:
+    """Maximum-likelihood fit of a second-order autoregressive process (paper equation 3).
+
+    The data are centred on their sample mean ``x = y - mean``. With the lag moment sums
+    ``R_ij = sum_k x_{k-i} x_{k-j}^T`` over every frame ``k`` that has two predecessors in its own
+    sequence, ``[A2 A1]`` solves the normal equations
+    ``[A2 A1] [[R22, R21], [R12, R11]] = [R02 R01]``; ``C`` is the residual covariance (the sum of
+    squared one-step residuals divided by the number of transitions, the maximum-likelihood
+    estimate) and ``B0 = C^{1/2}``, its symmetric square root. This is ordinary least squares of
+    ``x_k`` on ``[x_{k-2}, x_{k-1}]``, as in statsmodels' ``VAR(x).fit(2, trend="n")``.
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+        The trajectory, or several trajectories concatenated (see ``lengths``).
+    lengths : sequence of int, optional
+        Lengths of the concatenated sequences, as in hmmlearn; no transition crosses a join. Each
+        sequence needs at least 3 frames. The mean is taken over all frames.
+
+    Returns
+    -------
+    AR2Process
+        With ``residual_cov`` (``C``), ``n_frames`` and ``n_transitions`` set.
+
+    Raises
+    ------
+    ValueError
+        For NaN or infinity, ``d = 0``, inconsistent ``lengths``, fewer than ``2d + 1`` transitions
+        (``2d + 3`` frames in a single sequence: the ``2d`` regressors need a non-singular moment
+        matrix and one residual degree of freedom), a constant dimension, or collinear dimensions.
+
+    References
+    ----------
+    Bettinger & Cootes (FG 2004), section 4, equation 3; Reynard et al. (1996); Blake & Isard,
+    *Active Contours* (1998), chapter 11.
+    """
+    Y = _as_trajectory(Y, "Y", min_frames=1)
+    n, d = Y.shape
+    lengths = _sequence_lengths(lengths, n, "lengths", min_length=3)
+    k = np.flatnonzero(_position_in_sequence(lengths) >= 2)
+    if len(k) < 2 * d + 1:
+        raise ValueError(f"Y has {n} frames in {len(lengths)} sequence(s), i.e. {len(k)} transitions; "
+                         f"an AR(2) fit in d={d} dimensions needs at least 2*d + 1 = {2 * d + 1} "
+                         f"transitions (2*d + 3 = {2 * d + 3} frames in one sequence); "
+                         f"use a longer trajectory or fewer dimensions")
+    constant = np.flatnonzero(np.ptp(Y, axis=0) == 0)
+    if len(constant):
+        raise ValueError(f"Y is constant in dimension(s) {constant.tolist()}, which makes the AR(2) "
+                         f"moment matrix singular; drop those columns")
+    mean = Y.mean(axis=0)
+    x = Y - mean
+    target, Z = x[k], np.hstack([x[k - 2], x[k - 1]])      # regressors in the order [A2 A1]
+    G = Z.T @ Z                                             # [[R22, R21], [R12, R11]]
+    scale = np.sqrt(np.diag(G))
+    # judge singularity on the correlation-scaled matrix so the check is unit-free
+    if np.linalg.eigvalsh(G / np.outer(scale, scale))[0] < 1e-10:
+        raise ValueError("the AR(2) moment matrix of Y is singular: some dimensions (or their lags) "
+                         "are collinear; reduce Y to independent dimensions, e.g. with PCA")
+    coef = scipy.linalg.solve(G, Z.T @ target, assume_a="pos").T   # (d, 2d) = [A2 A1]
+    resid = target - Z @ coef.T
+    C = resid.T @ resid / len(k)
+    C = (C + C.T) / 2
+    return AR2Process(mean, coef[:, d:], coef[:, :d], _symmetric_sqrt(C), residual_cov=C,
+                      n_frames=n, n_transitions=len(k))
