@@ -23,7 +23,7 @@ import numpy as np
 
 from .io import write_text_atomic
 
-__all__ = ["read_pts", "write_pts", "read_annotation_folder",
+__all__ = ["read_pts", "write_pts", "annotation_files", "read_annotation_folder",
            "IBUG68_MIRROR", "IBUG68_GROUPS", "inter_ocular"]
 
 #: Index ranges of the facial parts in the iBUG 68-point layout (0-based, end exclusive).
@@ -135,16 +135,44 @@ def read_pts(path: str | os.PathLike) -> np.ndarray:
     return points
 
 
-def read_annotation_folder(folder: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
-    """Read every ``.pts`` file of a folder, each named by its frame index (``000123.pts``).
+def annotation_files(folder: str | os.PathLike) -> dict[int, Path]:
+    """The ``.pts`` files of a folder by frame index, ascending.
 
     The frame index is the last run of digits in the file name, so ``frame_12.pts`` and
     ``000012.pts`` both name frame 12.
 
+    Raises
+    ------
+    FileNotFoundError
+        If the folder does not exist.
+    ValueError
+        If it holds no ``.pts`` file, a name has no frame index, or two files name one frame.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: no such annotation folder")
+    files = sorted(folder.glob("*.pts"))
+    if not files:
+        raise ValueError(f"{folder}: no .pts files; annotate some frames first")
+    indexed: dict[int, Path] = {}
+    for f in files:
+        digits = re.findall(r"\d+", f.stem)
+        if not digits:
+            raise ValueError(f"{f}: the file name carries no frame index; name it like 000123.pts")
+        i = int(digits[-1])
+        if i in indexed:
+            raise ValueError(f"{f} and {indexed[i]} both name frame {i}")
+        indexed[i] = f
+    return dict(sorted(indexed.items()))
+
+
+def read_annotation_folder(folder: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """Read every ``.pts`` file of a folder, each named by its frame index (``000123.pts``).
+
     Parameters
     ----------
     folder : str or Path
-        A folder of ``.pts`` files.
+        A folder of ``.pts`` files (see :func:`annotation_files` for the naming).
 
     Returns
     -------
@@ -156,30 +184,14 @@ def read_annotation_folder(folder: str | os.PathLike) -> tuple[np.ndarray, np.nd
     Raises
     ------
     ValueError
-        If the folder holds no ``.pts`` file, a name has no frame index, two files name the same
-        frame, or the files differ in their number of points.
+        As :func:`annotation_files`, and if the files differ in their number of points.
     """
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise FileNotFoundError(f"{folder}: no such annotation folder")
-    files = sorted(folder.glob("*.pts"))
-    if not files:
-        raise ValueError(f"{folder}: no .pts files; annotate some frames first")
-    indexed = {}
-    for f in files:
-        digits = re.findall(r"\d+", f.stem)
-        if not digits:
-            raise ValueError(f"{f}: the file name carries no frame index; name it like 000123.pts")
-        i = int(digits[-1])
-        if i in indexed:
-            raise ValueError(f"{f} and {indexed[i]} both name frame {i}")
-        indexed[i] = f
-    frames = np.array(sorted(indexed))
-    shapes = [read_pts(indexed[i]) for i in frames]
-    counts = {len(s) for s in shapes}
-    if len(counts) > 1:
-        first = len(shapes[0])
-        odd = next(indexed[i] for i, s in zip(frames, shapes) if len(s) != first)
-        raise ValueError(f"{odd}: {len(read_pts(odd))} points, but {indexed[frames[0]]} has {first}; "
-                         "every annotation must use the same point layout")
+    indexed = annotation_files(folder)
+    frames = np.array(list(indexed))
+    shapes = [read_pts(f) for f in indexed.values()]
+    first = len(shapes[0])
+    for f, s in zip(indexed.values(), shapes):
+        if len(s) != first:
+            raise ValueError(f"{f}: {len(s)} points, but {indexed[frames[0]]} has {first}; "
+                             "every annotation must use the same point layout")
     return frames, np.stack(shapes)

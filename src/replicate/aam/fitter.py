@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..io import load_model, save_model
 from ..procrustes import compose_similarity, invert_similarity
 from .model import AAM
 from .warp import normalise, sample_at
@@ -215,3 +216,21 @@ class AAMFitter:
         return FitResult(c=c, T=T, shape=self.model.shape(c, T), error=err, gain=gain, offset=offset,
                          n_iterations=len(hist_e) - 1, history_error=np.array(hist_e),
                          history_c=np.array(hist_c), history_T=np.array(hist_T))
+
+    # --- persistence ---------------------------------------------------------------------------
+    def save(self, path) -> None:
+        """Save the model and the learned update together as ``path.npz`` + ``path.json``."""
+        arrays, meta = self.model.to_arrays()
+        arrays.update(update=self.update_, jacobian=self.jacobian_, training_errors=self.training_errors_,
+                      displaced_errors=self.displaced_errors_)
+        meta.update(max_iterations=self.max_iterations, tol=self.tol, clamp=self.clamp)
+        save_model(path, "AAMFitter", arrays, meta)
+
+    @classmethod
+    def load(cls, path) -> "AAMFitter":
+        """Load a trained fitter (and its model) written by :meth:`save`."""
+        arrays, meta = load_model(path, "AAMFitter")
+        fitter = cls(AAM.from_arrays(arrays, meta), meta["max_iterations"], meta["tol"], meta["clamp"])
+        fitter.update_, fitter.jacobian_ = arrays["update"], arrays["jacobian"]
+        fitter.training_errors_, fitter.displaced_errors_ = arrays["training_errors"], arrays["displaced_errors"]
+        return fitter

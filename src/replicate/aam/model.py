@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..io import load_model, save_model
-from ..mesh import triangulate, warp_mesh
+from ..mesh import signed_areas, triangulate, warp_mesh
 from ..pca import PCA
 from ..procrustes import align_similarity, apply_similarity, generalised_procrustes
 from .warp import ReferenceFrame, to_grey
@@ -104,7 +104,7 @@ class AAM:
         mean, aligned = generalised_procrustes(shapes)
         tri = triangulate(mean)
         # scale the unit mean so that the face covers about n_pixels reference pixels
-        area = 0.5 * np.abs(np.cross(mean[tri[:, 1]] - mean[tri[:, 0]], mean[tri[:, 2]] - mean[tri[:, 0]])).sum()
+        area = 0.5 * np.abs(signed_areas(mean, tri)).sum()
         k = np.sqrt(self.n_pixels / area)
         self.mean_shape_ = mean * k
         self.triangles_ = tri
@@ -214,7 +214,7 @@ class AAM:
         -------
         (height, width) uint8 ndarray
         """
-        ref = self.frame_.to_image(gain * self.texture(c) + offset)
+        ref = self.frame_.to_image(gain * self.texture(c) + offset, extend=True)
         dst = self.shape(c, T)
         w, h = size
         face, mask = warp_mesh(ref, self.frame_.points, dst, self.triangles_, (h, w))
@@ -223,8 +223,8 @@ class AAM:
         return np.clip(np.round(out), 0, 255).astype(np.uint8)
 
     # --- persistence ---------------------------------------------------------------------------
-    def save(self, path) -> None:
-        """Save as ``path.npz`` + ``path.json`` (no pickle)."""
+    def to_arrays(self) -> tuple[dict[str, np.ndarray], dict]:
+        """The fitted model as named arrays and JSON-safe settings."""
         arrays = {"mean_shape": self.mean_shape_, "triangles": self.triangles_,
                   "training_params": self.training_params_,
                   **self.shape_pca_.to_arrays("shape_"), **self.texture_pca_.to_arrays("texture_"),
@@ -232,12 +232,11 @@ class AAM:
         meta = {"shape_variance": self.shape_variance, "texture_variance": self.texture_variance,
                 "combined_variance": self.combined_variance, "n_pixels": self.n_pixels,
                 "smoothing": self.smoothing, "shape_weight": self.shape_weight_}
-        save_model(path, "AAM", arrays, meta)
+        return arrays, meta
 
     @classmethod
-    def load(cls, path) -> "AAM":
-        """Load a model written by :meth:`save`."""
-        arrays, meta = load_model(path, "AAM")
+    def from_arrays(cls, arrays, meta) -> "AAM":
+        """Rebuild a model from :meth:`to_arrays` output."""
         model = cls(**{k: meta[k] for k in ("shape_variance", "texture_variance", "combined_variance",
                                              "n_pixels", "smoothing")})
         model.mean_shape_ = arrays["mean_shape"]
@@ -250,3 +249,12 @@ class AAM:
         model.frame_ = ReferenceFrame(model.mean_shape_, model.triangles_)
         model._precompute()
         return model
+
+    def save(self, path) -> None:
+        """Save as ``path.npz`` + ``path.json`` (no pickle)."""
+        save_model(path, "AAM", *self.to_arrays())
+
+    @classmethod
+    def load(cls, path) -> "AAM":
+        """Load a model written by :meth:`save`."""
+        return cls.from_arrays(*load_model(path, "AAM"))

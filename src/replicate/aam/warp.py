@@ -104,8 +104,18 @@ class ReferenceFrame:
         """Samples normalised to zero mean and unit variance, and the ``gain`` and ``offset`` undone."""
         return normalise(self.sample(grey, shape))
 
-    def to_image(self, values: np.ndarray, fill: float = 0.0) -> np.ndarray:
-        """Samples ``(n_samples,)`` laid out as a ``(height, width)`` float32 reference image."""
+    def to_image(self, values: np.ndarray, fill: float = 0.0, extend: bool = False) -> np.ndarray:
+        """Samples ``(n_samples,)`` laid out as a ``(height, width)`` float32 reference image.
+
+        With ``extend``, the two pixels around the face take the mean of their inside
+        neighbours instead of ``fill``, so that interpolating at the face's edge (as a warp
+        does) does not blend in the fill value.
+        """
         img = np.full(self.mask.shape, fill, np.float32)
         img[self.mask] = values
+        if extend:
+            inside = self.mask.astype(np.float32)
+            num, den = cv2.blur(img * inside, (5, 5)), cv2.blur(inside, (5, 5))
+            ring = ~self.mask & (den > 0)
+            img[ring] = num[ring] / den[ring]
         return img

@@ -1,0 +1,51 @@
+"""Building a trained appearance model from a video and its sparse annotations."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..landmarks import annotation_files, read_annotation_folder
+from ..video import VideoReader
+from .fitter import AAMFitter
+from .model import AAM
+
+__all__ = ["build_from_annotations"]
+
+
+def build_from_annotations(video, annotations, **model_params) -> tuple[AAMFitter, np.ndarray, np.ndarray]:
+    """Build an AAM from the annotated frames of a video and train its fitter.
+
+    Parameters
+    ----------
+    video : str or Path
+        The video file.
+    annotations : str or Path
+        A folder of ``.pts`` files named by frame index (``000123.pts``).
+    **model_params
+        Passed to :class:`AAM` (``shape_variance``, ``n_pixels``, ...).
+
+    Returns
+    -------
+    fitter : AAMFitter
+        Trained, with its model as ``fitter.model``.
+    frames : (n_annotated,) int ndarray
+        The annotated frame indices.
+    shapes : (n_annotated, n_points, 2) ndarray
+        Their landmarks.
+
+    Raises
+    ------
+    ValueError
+        Naming the file at fault: differing point counts, NaN, points outside the frame, frame
+        indices past the end of the video, or fewer than 2 annotated frames.
+    """
+    files = annotation_files(annotations)
+    frames, shapes = read_annotation_folder(annotations)
+    reader = VideoReader(video)
+    if frames[-1] >= len(reader):
+        raise ValueError(f"{files[int(frames[-1])]}: names frame {frames[-1]}, but {video} has "
+                         f"{len(reader)} frames; remove it or fix its name")
+    images = reader.read(frames)
+    names = [str(files[int(i)]) for i in frames]
+    model = AAM(**model_params).fit(images, shapes, names=names)
+    return AAMFitter(model).train(images, shapes), frames, shapes

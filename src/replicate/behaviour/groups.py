@@ -1,0 +1,148 @@
+"""The linear Gaussian model of one group of sub-trajectories (paper equation 2)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..pca import PCA
+
+__all__ = ["GroupModel", "split_vector"]
+
+
+class GroupModel:
+    """PCA of a group's ``[s; δ]`` vectors, with a Gaussian over the PCA parameters.
+
+    A member is approximated as ``mean + Q b`` (equation 2 without its residual ``R``), and ``b``
+    is Gaussian with the mean and the per-mode variance of the members' ``b``: diagonal, since
+    the PCA decorrelates them. Sampling draws ``b`` and applies equation 2 (``R = 0``).
+
+    Parameters
+    ----------
+    n_components : int or float or None
+        Modes kept, as in :class:`replicate.pca.PCA`. Default 0.95: keep the fewest modes that
+        explain 95 % of the group's variance, the usual choice for statistical models of
+        appearance (and never more than ``n_members - 1`` modes); the left-over 5 % is the
+        residual ``R``, which sampling omits.
+
+    Attributes
+    ----------
+    pca_ : replicate.pca.PCA
+    mean_ : (n_features,) ndarray
+        Mean vector of the members.
+    b_mean_ : (n_modes,) ndarray
+        Mean of the members' parameters (0 up to rounding, since the PCA is centred).
+    b_var_ : (n_modes,) ndarray
+        Variance of the members' parameters (``ddof=1``).
+    n_members_ : int
+
+    Notes
+    -----
+    A singleton group (one member) has no variance to learn: it keeps no mode, and every
+    sample is the member itself.
+
+    References
+    ----------
+    Paper section 3.4.1, equation (2).
+    """
+
+    def __init__(self, n_components: int | float | None = 0.95):
+        self.n_components = n_components
+
+    def fit(self, X) -> "GroupModel":
+        """Fit to the members' vectors ``X``, ``(n_members, n_features) ndarray``; returns self."""
+        X = np.asarray(X, dtype=float)
+        if X.ndim != 2 or len(X) == 0 or X.shape[1] == 0:
+            raise ValueError(f"X must be a non-empty (n_members, n_features) array of [s; delta] "
+                             f"vectors, got shape {X.shape}")
+        if not np.isfinite(X).all():
+            raise ValueError("X contains NaN or infinity")
+        self.pca_ = PCA(self.n_components).fit(X)
+        b = self.pca_.transform(X)
+        self.b_mean_ = b.mean(axis=0)
+        self.b_var_ = b.var(axis=0, ddof=1) if len(X) > 1 else np.zeros(0)
+        self.n_members_ = len(X)
+        return self
+
+    @property
+    def mean_(self) -> np.ndarray:
+        """Mean vector of the members, ``(n_features,) ndarray``."""
+        return self.pca_.mean_
+
+    def sample(self, n: int | None = None, rng=None) -> np.ndarray:
+        """Draw vectors from the group's Gaussian.
+
+        Parameters
+        ----------
+        n : int, optional
+            Number of vectors; None draws one and drops the leading axis.
+        rng : None, int or numpy.random.Generator
+
+        Returns
+        -------
+        (n_features,) or (n, n_features) ndarray
+            ``[s; δ]`` vectors, with δ still multiplied by the time weight; split them with
+            :func:`split_vector`.
+        """
+        rng = np.random.default_rng(rng)
+        z = rng.standard_normal((1 if n is None else int(n), len(self.b_var_)))
+        v = self.pca_.inverse_transform(self.b_mean_ + z * np.sqrt(self.b_var_))
+        return v[0] if n is None else v
+
+    def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """The fitted model as named arrays; distinct prefixes put many groups in one npz."""
+        nc = self.n_components
+        return {**self.pca_.to_arrays(prefix + "pca_"),
+                prefix + "b_mean": self.b_mean_, prefix + "b_var": self.b_var_,
+                prefix + "n_members": np.array(self.n_members_),
+                # None is stored as NaN; an int stays an int array, a fraction a float one
+                prefix + "n_components": np.array(np.nan if nc is None else nc)}
+
+    @classmethod
+    def from_arrays(cls, arrays, prefix: str = "") -> "GroupModel":
+        """Rebuild a fitted model from :meth:`to_arrays` output."""
+        nc = np.asarray(arrays[prefix + "n_components"])
+        if nc.dtype.kind == "f":
+            model = cls(None if np.isnan(nc) else float(nc))
+        else:
+            model = cls(int(nc))
+        model.pca_ = PCA.from_arrays(arrays, prefix + "pca_")
+        model.b_mean_ = np.asarray(arrays[prefix + "b_mean"], float)
+        model.b_var_ = np.asarray(arrays[prefix + "b_var"], float)
+        model.n_members_ = int(arrays[prefix + "n_members"])
+        return model
+
+
+def split_vector(v, d: int, n_samples: int = 50, time_weight: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Split ``[s; δ]`` vectors back into points and timings.
+
+    Parameters
+    ----------
+    v : (..., n_samples * d + n_samples) ndarray
+        Vectors laid out as by :meth:`SubTrajectories.vectors`.
+    d : int
+        Number of parameters per point (>= 1).
+    n_samples : int
+    time_weight : float
+        The weight the timings were multiplied by; it is divided out.
+
+    Returns
+    -------
+    s : (..., n_samples, d) ndarray
+    delta : (..., n_samples) ndarray
+        Timings in seconds.
+
+    References
+    ----------
+    Paper section 3.4.1, equation (2).
+    """
+    v = np.asarray(v, dtype=float)
+    d, n_samples = int(d), int(n_samples)
+    if d < 1 or n_samples < 2:
+        raise ValueError(f"d={d} must be at least 1 and n_samples={n_samples} at least 2")
+    if not time_weight > 0:
+        raise ValueError(f"time_weight={time_weight} must be positive")
+    if v.ndim == 0 or v.shape[-1] != n_samples * (d + 1):
+        raise ValueError(f"v has {v.shape[-1] if v.ndim else 0} values per vector; n_samples={n_samples} "
+                         f"points of d={d} parameters and their timings need {n_samples * (d + 1)}")
+    s = v[..., :n_samples * d].reshape(*v.shape[:-1], n_samples, d)
+    return s, v[..., n_samples * d:] / time_weight
