@@ -34,3 +34,21 @@ def test_synthetic_faces_page_runs(small_data, tmp_path):
     html = "".join(o["data"].get("text/html", "") for o in outputs if "data" in o)
     assert html.count("<video") == 3
     assert sorted(p.name for p in (static / "videos").iterdir()) == ["dialog.mp4", "expressions.mp4", "no.mp4"]
+
+
+def test_appearance_model_page_runs(small_data, tmp_path):
+    import papermill as pm
+
+    out = tmp_path / "appearance_model.ipynb"
+    pm.execute_notebook(str(ROOT / "book" / "appearance_model.ipynb"), str(out), cwd=str(tmp_path),
+                        parameters={"data_dir": str(small_data), "basin_frames": 4},
+                        kernel_name="python3", progress_bar=False)
+    nb = nbformat.read(out, as_version=4)
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 5
+    glued = {o["metadata"]["scrapbook"]["name"]: o["data"] for o in outputs
+             if "scrapbook" in o.get("metadata", {})}
+    for s in ("no", "expressions", "dialog"):
+        value = glued[f"{s}_mean_err"]["application/papermill.record/text/plain"]
+        assert float(value) < 3.0                                  # percent of the inter-ocular distance

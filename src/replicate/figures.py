@@ -23,6 +23,7 @@ import numpy as np
 from .video import VideoReader
 
 __all__ = ["frame_strip", "frames_every", "frames_every_indices", "draw_landmarks", "video_html",
+           "mode_gallery", "fit_before_after", "errors_over_time", "trajectory_3d", "basin_plot",
            "publish_video", "markdown_table"]
 
 
@@ -279,3 +280,157 @@ def markdown_table(rows, header) -> str:
             raise ValueError(f"markdown_table: row {k} has {len(row)} cells for {len(header)} columns")
         out.append(line(row))
     return "\n".join(out)
+
+
+# --- the appearance model ---------------------------------------------------------------------------
+
+def mode_gallery(model, n_modes: int = 3, k: float = 2.0, scale: float = 2.0):
+    """The mean face and the faces at ``±k`` standard deviations along the first modes.
+
+    Parameters
+    ----------
+    model : replicate.aam.AAM
+    n_modes : int
+        Rows: one per appearance mode.
+    k : float
+        Multiples of each mode's standard deviation.
+    scale : float
+        Size of the faces relative to the model's reference frame.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    n_modes = min(n_modes, model.n_params)
+    w, h = (np.array(model.frame_.size) * scale * 1.15).astype(int) // 2 * 2
+    T = np.array([[scale, 0, w / 2], [0, scale, h / 2]])
+    fig, axes = plt.subplots(n_modes, 3, figsize=(6, 2.2 * n_modes), squeeze=False)
+    for i in range(n_modes):
+        for j, mult in enumerate((-k, 0.0, k)):
+            c = np.zeros(model.n_params)
+            c[i] = mult * model.param_std_[i]
+            axes[i, j].imshow(model.synthesise(c, T, (w, h), background=255.0), cmap="gray", vmin=0, vmax=255)
+            axes[i, j].set_axis_off()
+            axes[i, j].set_title(f"mode {i + 1}: {mult:+g}σ" if mult else "mean", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def fit_before_after(frame: np.ndarray, start: np.ndarray, result, title: str | None = None):
+    """A frame with the search's starting shape (red) and its result (green), and the error per iteration.
+
+    Parameters
+    ----------
+    frame : (height, width, 3) uint8 ndarray
+        BGR frame.
+    start : (n_points, 2) ndarray
+        The starting landmarks.
+    result : replicate.aam.FitResult
+        The search's outcome (its ``shape`` and ``history_error``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 3, figsize=(10, 3.2), width_ratios=[1, 1, 0.9])
+    for a, pts, colour, label in ((ax[0], start, (0, 0, 255), "start"), (ax[1], result.shape, (0, 200, 0), "result")):
+        a.imshow(cv2.cvtColor(draw_landmarks(frame, pts, color=colour, radius=1), cv2.COLOR_BGR2RGB))
+        a.set_axis_off()
+        a.set_title(label, fontsize=9)
+    ax[2].semilogy(result.history_error, "o-")
+    ax[2].set_xlabel("iteration")
+    ax[2].set_ylabel("grey-level error")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def errors_over_time(errors: dict, fps: float, bounds=(0.02, 0.05)):
+    """Landmark error (fraction of the inter-ocular distance) against time, one panel per video.
+
+    Parameters
+    ----------
+    errors : dict of str to (n_frames,) ndarray
+    fps : float
+    bounds : sequence of float
+        Levels drawn as dashed lines.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(errors), 1, figsize=(10, 1.9 * len(errors)), squeeze=False)
+    for a, (name, e) in zip(axes[:, 0], errors.items()):
+        a.plot(np.arange(len(e)) / fps, 100 * np.asarray(e), lw=0.7)
+        for b in bounds:
+            a.axhline(100 * b, ls="--", lw=0.8, color="grey")
+        a.set_ylabel("error (% IOD)")
+        a.set_title(name, fontsize=9, loc="left")
+        a.set_ylim(0, max(100 * max(bounds) * 1.2, 100 * float(np.max(e)) * 1.05))
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.tight_layout()
+    return fig
+
+
+def trajectory_3d(trajectories: dict, modes=(0, 1, 2), title: str | None = None):
+    """Trajectories in three appearance modes, in 3-D (the layout of the paper's Figure 4).
+
+    Parameters
+    ----------
+    trajectories : dict of str to (n_frames, n_params) ndarray
+        One panel each.
+    modes : (int, int, int)
+        The modes on the axes (0-based).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(4 * len(trajectories), 4))
+    for k, (name, Y) in enumerate(trajectories.items()):
+        ax = fig.add_subplot(1, len(trajectories), k + 1, projection="3d")
+        Y = np.asarray(Y)
+        ax.plot(*(Y[:, m] for m in modes), lw=0.6)
+        ax.set_xlabel(f"c{modes[0] + 1}")
+        ax.set_ylabel(f"c{modes[1] + 1}")
+        ax.set_zlabel(f"c{modes[2] + 1}")
+        ax.set_title(name, fontsize=9)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def basin_plot(basin: dict):
+    """Success rate against initial displacement, one panel per kind of displacement.
+
+    Parameters
+    ----------
+    basin : dict
+        From :func:`replicate.aam.evaluate.convergence_basin`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    units = {"translation": "fraction of face width", "rotation": "degrees", "scale": "relative scale"}
+    fig, axes = plt.subplots(1, len(basin), figsize=(3.4 * len(basin), 2.8), squeeze=False)
+    for a, (axis, (values, rates)) in zip(axes[0], basin.items()):
+        order = np.argsort(values)
+        a.plot(values[order], 100 * rates[order], "o-")
+        a.set_xlabel(f"{axis} ({units.get(axis, '')})")
+        a.set_ylim(-5, 105)
+    axes[0, 0].set_ylabel("success (%)")
+    fig.tight_layout()
+    return fig

@@ -92,12 +92,19 @@ class VideoReader:
         wanted = set(indices)
         got: dict[int, np.ndarray] = {}
         if wanted:
-            last = max(wanted)
-            for i, frame in enumerate(self):
-                if i in wanted:
-                    got[i] = frame
-                if i >= last:
-                    break
+            cap = cv2.VideoCapture(str(self.path))
+            try:
+                for i in range(max(wanted) + 1):
+                    if i in wanted:
+                        ok, frame = cap.read()
+                        if ok:
+                            got[i] = frame
+                    else:
+                        ok = cap.grab()          # decode but skip the colour conversion
+                    if not ok:
+                        break
+            finally:
+                cap.release()
         missing = sorted(wanted - got.keys())
         if missing:
             raise IndexError(f"{self.path}: frames {missing[:5]} are past the end of the video "

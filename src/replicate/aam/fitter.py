@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from ..io import load_model, save_model
@@ -115,6 +116,18 @@ class AAMFitter:
         return g - m.texture(c), gain, offset
 
     # --- learning the update ---------------------------------------------------------------------
+    def _residuals(self, grey: np.ndarray, cs: np.ndarray, Ts: np.ndarray) -> np.ndarray:
+        """Residuals ``(n, n_samples)`` of many parameter sets at once (one remap call)."""
+        m = self.model
+        local = m._pos0 + np.tensordot(cs, m._posA, axes=1)                   # (n, n_samples, 2)
+        x, y = local[..., 0], local[..., 1]
+        map_x = (Ts[:, 0, 0, None] * x + Ts[:, 0, 1, None] * y + Ts[:, 0, 2, None]).astype(np.float32)
+        map_y = (Ts[:, 1, 0, None] * x + Ts[:, 1, 1, None] * y + Ts[:, 1, 2, None]).astype(np.float32)
+        g = cv2.remap(grey, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        g = g.astype(np.float64)
+        g = (g - g.mean(axis=1, keepdims=True)) / np.maximum(g.std(axis=1, keepdims=True), 1e-6)
+        return g - m.texture(cs)
+
     def train(self, images, shapes) -> "AAMFitter":
         """Estimate the update matrix from the annotated training frames.
 
@@ -130,34 +143,35 @@ class AAMFitter:
         """
         m = self.model
         n_c = m.n_params
-        sd = m.param_std_
+        # every displacement of one frame: (parameter index, step) and the displaced (c, T) offsets
+        steps = [(k, st * m.param_std_[k]) for k in range(n_c) for st in self.C_STEPS]
+        steps += [(n_c + j, st) for j, sts in enumerate(self.T_STEPS) for st in sts]
+        index = np.array([k for k, _ in steps])
+        size = np.array([st for _, st in steps])
         num = np.zeros((m.frame_.n_samples, n_c + 4))
-        den = np.zeros(n_c + 4)
         errors, displaced = [], []
         for image, pts in zip(images, shapes):
             grey = m.prepare(image)
             enc = m.encode(grey, pts, prepared=True)
             c0, T0 = enc["c"], enc["T"]
-            r0 = self.residual(grey, c0, T0)[0]
-            errors.append(float(np.mean(r0 ** 2)))
-            width = np.ptp(np.asarray(pts)[:, 0])
-            for shift in ((1, 0), (-1, 0), (0, 1), (0, -1)):   # misplaced by FAIL_SHIFT of the width
-                T = T0.copy()
-                T[:, 2] += np.multiply(shift, self.FAIL_SHIFT * width)
-                displaced.append(float(np.mean(self.residual(grey, c0, T)[0] ** 2)))
-            for k in range(n_c):
-                for step in self.C_STEPS:
-                    c = c0.copy()
-                    c[k] += step * sd[k]
-                    num[:, k] += (self.residual(grey, c, T0)[0] - r0) * (step * sd[k])
-                    den[k] += (step * sd[k]) ** 2
-            for j, steps in enumerate(self.T_STEPS):
-                for step in steps:
+            cs = np.repeat(c0[None], len(steps) + 5, axis=0)
+            Ts = np.repeat(T0[None], len(steps) + 5, axis=0)
+            for row, (k, st) in enumerate(steps, start=1):
+                if k < n_c:
+                    cs[row, k] += st
+                else:
                     t = np.zeros(4)
-                    t[j] = step
-                    T = compose_similarity(T0, _similarity_step(t))
-                    num[:, n_c + j] += (self.residual(grey, c0, T)[0] - r0) * step
-                    den[n_c + j] += step ** 2
+                    t[k - n_c] = st
+                    Ts[row] = compose_similarity(T0, _similarity_step(t))
+            width = np.ptp(np.asarray(pts)[:, 0])
+            for row, shift in enumerate(((1, 0), (-1, 0), (0, 1), (0, -1)), start=len(steps) + 1):
+                Ts[row, :, 2] += np.multiply(shift, self.FAIL_SHIFT * width)   # a failed fit
+            r = self._residuals(grey, cs, Ts)
+            errors.append(float(np.mean(r[0] ** 2)))
+            displaced += list(np.mean(r[len(steps) + 1:] ** 2, axis=1))
+            # least-squares slope of the residual against each parameter's displacement
+            np.add.at(num.T, index, (r[1:len(steps) + 1] - r[0]) * size[:, None])
+        den = np.bincount(index, weights=size ** 2, minlength=n_c + 4) * len(errors)
         self.jacobian_ = num / den
         self.update_ = np.linalg.pinv(self.jacobian_)
         self.training_errors_ = np.array(errors)

@@ -80,7 +80,7 @@ class AAMTracker:
 
     def __init__(self, fitter: AAMFitter, threshold: float | None = None,
                  shifts=(-0.3, -0.15, 0.0, 0.15, 0.3), scales=(0.9, 1.0, 1.1), rotations=(-12.0, 0.0, 12.0),
-                 coarse_iterations: int = 4):
+                 coarse_iterations: int = 3):
         self.fitter = fitter
         self.threshold = threshold if threshold is not None else float(np.sqrt(
             np.percentile(fitter.training_errors_, 95) * np.median(fitter.displaced_errors_)))
@@ -88,27 +88,29 @@ class AAMTracker:
         self.coarse_iterations = coarse_iterations
 
     def _starts(self, T: np.ndarray) -> list[np.ndarray]:
-        """Similarities around ``T``: shifted in the image, scaled and rotated about the face centre."""
+        """Similarities around ``T``: every shift at the same scale and angle, and every scale and
+        rotation at the same position (turned about the face centre)."""
         model = self.fitter.model
         width = np.ptp(model.mean_shape_[:, 0]) * np.hypot(T[0, 0], T[1, 0])
         starts = []
+        for dx in self.shifts:
+            for dy in self.shifts:
+                start = T.copy()
+                start[:, 2] += (dx * width, dy * width)
+                starts.append(start)
         for s in self.scales:
             for a in np.radians(self.rotations):
-                turn = np.array([[s * np.cos(a), -s * np.sin(a), 0], [s * np.sin(a), s * np.cos(a), 0]])
-                base = compose_similarity(T, turn)
-                for dx in self.shifts:
-                    for dy in self.shifts:
-                        start = base.copy()
-                        start[:, 2] += (dx * width, dy * width)
-                        starts.append(start)
+                if s != 1.0 or a != 0.0:
+                    turn = np.array([[s * np.cos(a), -s * np.sin(a), 0], [s * np.sin(a), s * np.cos(a), 0]])
+                    starts.append(compose_similarity(T, turn))
         return starts
 
     def global_search(self, grey: np.ndarray, c: np.ndarray, T: np.ndarray, keep: int = 3) -> FitResult:
-        """Best fit over starts around ``T``, each begun from ``c`` and from the mean face."""
+        """Best fit over starts around ``T`` (from the appearance ``c``): a few iterations from
+        each, then full searches from the ``keep`` best."""
         f = self.fitter
-        zero = np.zeros_like(c)
-        coarse = [f.fit(grey, c0, T0, self.coarse_iterations) for T0 in self._starts(T) for c0 in (c, zero)]
-        coarse.sort(key=lambda r: r.error)
+        coarse = sorted((f.fit(grey, c, T0, self.coarse_iterations) for T0 in self._starts(T)),
+                        key=lambda r: r.error)
         return min((f.fit(grey, r.c, r.T) for r in coarse[:keep]), key=lambda r: r.error)
 
     def track(self, frames: Iterable[np.ndarray], first_shape: np.ndarray, n_frames: int | None = None,

@@ -17,7 +17,6 @@ from .vlmm import VLMM
 __all__ = ["BehaviourModel"]
 
 _KIND = "BehaviourModel"
-_SEG_ARRAYS = ("modes", "radii", "nodes", "node_modes")   # the other Segmentation fields are settings
 
 
 def _check_input(Y, fps, lengths) -> tuple[np.ndarray, float, np.ndarray]:
@@ -37,6 +36,11 @@ def _check_input(Y, fps, lengths) -> tuple[np.ndarray, float, np.ndarray]:
         raise ValueError(f"lengths must be positive integers summing to the {len(Y)} frames of Y, "
                          f"got {np.asarray(lengths).tolist()}")
     return Y, float(fps), lengths.astype(int)
+
+
+def _plain(settings: dict) -> dict:
+    """``settings`` with numpy scalars turned into the Python values JSON can hold."""
+    return {k: v.item() if isinstance(v, np.generic) else v for k, v in settings.items()}
 
 
 class BehaviourModel:
@@ -157,15 +161,15 @@ class BehaviourModel:
         sub = extract_subtrajectories(Y, pieces, fps, self.n_samples)
         grouping = group_subtrajectories(sub.s.reshape(len(pieces), -1), K)
         vectors = sub.vectors(self.time_weight)
-        self.groups_ = [GroupModel(self.group_components).fit(vectors[grouping.labels == k])
-                        for k in range(K)]
+        groups = [GroupModel(self.group_components).fit(vectors[grouping.labels == k]) for k in range(K)]
         # a run of labels ends where the next piece does not start at this one's end node
         breaks = np.flatnonzero(pieces[1:, 0] != pieces[:-1, 1]) + 1
-        self.label_lengths_ = np.diff(np.r_[0, breaks, len(pieces)])
-        self.vlmm_ = VLMM(self.max_depth, self.p_min, self.epsilon, self.divergence,
-                          self.gamma_min).fit(grouping.labels, self.label_lengths_, n_labels=K)
+        label_lengths = np.diff(np.r_[0, breaks, len(pieces)])
+        vlmm = VLMM(self.max_depth, self.p_min, self.epsilon, self.divergence,
+                    self.gamma_min).fit(grouping.labels, label_lengths, n_labels=K)
         self.segmentation_, self.pieces_, self.grouping_ = seg, pieces, grouping
-        self.labels_ = grouping.labels
+        self.labels_, self.label_lengths_ = grouping.labels, label_lengths
+        self.groups_, self.vlmm_ = groups, vlmm
         self.fps_, self.d_ = fps, Y.shape[1]
         return self
 
@@ -223,17 +227,15 @@ class BehaviourModel:
     def save(self, path: str | os.PathLike) -> None:
         """Save to ``path.npz`` (segmentation, labels, every group's arrays) and ``path.json``
         (settings, frame rate and the VLMM), through :func:`replicate.io.save_model`."""
-        seg = self.segmentation_
-        arrays = {f"seg_{k}": getattr(seg, k) for k in _SEG_ARRAYS}
+        # the Segmentation's array fields go to the npz, its settings to the JSON
+        seg = {f.name: getattr(self.segmentation_, f.name) for f in dataclasses.fields(self.segmentation_)}
+        arrays = {f"seg_{k}": v for k, v in seg.items() if isinstance(v, np.ndarray)}
         arrays.update(pieces=self.pieces_, labels=self.labels_, label_lengths=self.label_lengths_,
                       merges=self.grouping_.merges, group_variances=self.grouping_.variances)
         for k, g in enumerate(self.groups_):
             arrays.update(g.to_arrays(f"group{k}_"))
-        # numpy scalars given as settings are not JSON: store their Python values
-        params = {k: v.item() if isinstance(v, np.generic) else v for k, v in self.get_params().items()}
-        meta = {"params": params, "fps": self.fps_, "d": self.d_,
-                "segmentation": {f.name: getattr(seg, f.name) for f in dataclasses.fields(seg)
-                                 if f.name not in _SEG_ARRAYS},
+        meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_,
+                "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
                 "vlmm": self.vlmm_.to_dict()}
         save_model(path, _KIND, arrays, meta)
 
@@ -242,7 +244,7 @@ class BehaviourModel:
         """Load a model written by :meth:`save`."""
         arrays, meta = load_model(path, _KIND)
         model = cls(**meta["params"])
-        model.segmentation_ = Segmentation(**{k: arrays[f"seg_{k}"] for k in _SEG_ARRAYS},
+        model.segmentation_ = Segmentation(**{k[4:]: v for k, v in arrays.items() if k.startswith("seg_")},
                                            **meta["segmentation"])
         model.pieces_, model.labels_ = arrays["pieces"], arrays["labels"]
         model.label_lengths_ = arrays["label_lengths"]

@@ -1,8 +1,8 @@
 """Segmentation of a trajectory into sub-trajectories at high-density nodes.
 
 The modes of the trajectory's point density are found by sample mean shift in its
-nearest-neighbour form; every pass of the trajectory through a mode's basin gives one node, and
-consecutive nodes bound the sub-trajectories.
+nearest-neighbour form; every visit of the trajectory to a mode's basin gives one node, its frame
+nearest the mode, and consecutive nodes bound the sub-trajectories.
 """
 
 from __future__ import annotations
@@ -15,7 +15,9 @@ from scipy.spatial import cKDTree
 __all__ = ["Segmentation", "mean_shift_modes", "find_nodes", "segment", "default_n_neighbours",
            "default_every"]
 
-# Y[idx] holds chunk * n_neighbours * d numbers; this keeps it to ~32 MB
+_TOL, _MAX_ITER, _MERGE_FRACTION = 1e-6, 200, 1.0    # defaults of mean_shift_modes
+
+# a query of `chunk` points for n neighbours of d values holds chunk * n * d numbers: ~32 MB
 _CHUNK_VALUES = 4_000_000
 
 
@@ -48,14 +50,99 @@ def _knn_mean(tree: cKDTree, Y: np.ndarray, x: np.ndarray, n: int) -> np.ndarray
     return out
 
 
-def mean_shift_modes(Y, n_neighbours: int, every: int, tol: float = 1e-6, max_iter: int = 200,
-                     *, merge_fraction: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def _shift(tree: cKDTree, Y: np.ndarray, x: np.ndarray, n: int, step_tol: float,
+           max_iter: int) -> np.ndarray:
+    """Run mean shift from every row of ``x`` at once; converged rows drop out."""
+    active = np.arange(len(x))
+    for _ in range(max_iter):
+        new = _knn_mean(tree, Y, x[active], n)
+        moved = np.linalg.norm(new - x[active], axis=1)
+        x[active] = new
+        active = active[moved >= step_tol]
+        if not len(active):
+            break
+    return x
+
+
+def _peaks(tree: cKDTree, Y: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each frame's density rank and peak on the graph of ``n`` nearest neighbours.
+
+    Rank 0 is the densest frame: the smallest distance to its ``n``-th nearest frame, ties
+    broken by frame index. A frame's parent is the densest frame of its window (itself at a
+    peak); following parents to the end leads to the frame's peak.
+    """
+    chunk = max(1, _CHUNK_VALUES // n)
+    radius = np.empty(len(Y))
+    window = np.empty((len(Y), n), np.int32)
+    for lo in range(0, len(Y), chunk):
+        d, idx = tree.query(Y[lo:lo + chunk], k=n)
+        radius[lo:lo + chunk] = d.reshape(-1, n)[:, -1]
+        window[lo:lo + chunk] = idx.reshape(-1, n)
+    rank = np.empty(len(Y), int)
+    rank[np.lexsort((np.arange(len(Y)), radius))] = np.arange(len(Y))
+    peak = window[np.arange(len(Y)), rank[window].argmin(axis=1)]
+    while True:                                # pointer jumping: rank falls along every path
+        up = peak[peak]
+        if np.array_equal(up, peak):
+            return rank, peak
+        peak = up
+
+
+def _modes_and_basins(Y, n_neighbours, every, tol, max_iter, merge_fraction):
+    """The work of :func:`mean_shift_modes`, also returning each frame's basin."""
+    Y = _check_trajectory(Y)
+    n, every = int(n_neighbours), int(every)
+    if not 1 <= n <= len(Y):
+        raise ValueError(f"n_neighbours={n_neighbours} must lie in [1, {len(Y)}] (the number of frames)")
+    if every < 1:
+        raise ValueError(f"every={every} must be at least 1 (1 starts mean shift from every frame)")
+    if not tol > 0 or int(max_iter) < 1 or not merge_fraction >= 0:
+        raise ValueError(f"tol={tol} must be positive, max_iter={max_iter} at least 1 and "
+                         f"merge_fraction={merge_fraction} non-negative")
+    tree = cKDTree(Y)
+    step_tol, max_iter = tol * _scale(Y), int(max_iter)
+    x = _shift(tree, Y, Y[::every].copy(), n, step_tol, max_iter)
+    rank, peak = _peaks(tree, Y, n)
+    _, window = tree.query(x, k=n)
+    window = window.reshape(len(x), n)
+    peaks = np.unique(peak[window[np.arange(len(x)), rank[window].argmin(axis=1)]])
+    modes = _shift(tree, Y, Y[peaks].copy(), n, step_tol, max_iter)
+    dist, _ = tree.query(modes, k=n)
+    radius = dist.reshape(len(modes), n)[:, -1]
+    # densest first: each unclaimed mode claims the unclaimed ones within its merge radius
+    order = np.argsort(radius, kind="stable")
+    modes, radius, peaks = modes[order], radius[order], peaks[order]
+    mode_tree = cKDTree(modes)
+    claim = np.full(len(modes), -1)
+    keep = []
+    for i in range(len(modes)):
+        if claim[i] < 0:
+            near = np.asarray(mode_tree.query_ball_point(modes[i], merge_fraction * radius[i]), int)
+            claim[near[claim[near] < 0]] = len(keep)
+            keep.append(i)
+    peak_mode = np.full(len(Y), -1)
+    peak_mode[peaks] = claim
+    return modes[keep], radius[keep], peak_mode[peak]
+
+
+def mean_shift_modes(Y, n_neighbours: int, every: int, tol: float = _TOL, max_iter: int = _MAX_ITER,
+                     *, merge_fraction: float = _MERGE_FRACTION) -> tuple[np.ndarray, np.ndarray]:
     """Modes of the trajectory's point density by nearest-neighbour sample mean shift.
 
     From every ``every``-th trajectory point, the estimate is moved repeatedly to the mean of its
     ``n_neighbours`` nearest trajectory points (a flat kernel whose radius adapts to the local
     density) until it moves less than ``tol`` times the data scale. All starts move together,
     one k-d tree query per iteration; converged ones drop out.
+
+    A flat kernel stops wherever its window's mean is its centre. On a trajectory this happens
+    all along the sparse stretches between dense regions, where the window's set of points stops
+    changing long before a density maximum is reached, and several times within one dense
+    region. So each converged estimate is credited to the peak its window leads to: from the
+    densest frame of its window (the smallest distance to its ``n``-th nearest frame), step to
+    the densest frame of that frame's window, until a frame is the densest of its own window.
+    Two such peak frames never lie in each other's windows. Estimates that reach the same peak
+    are one mode, re-estimated by mean shift started at the peak frame; a mode closer than
+    ``merge_fraction`` times a denser mode's radius is then merged into it.
 
     Parameters
     ----------
@@ -71,16 +158,12 @@ def mean_shift_modes(Y, n_neighbours: int, every: int, tol: float = 1e-6, max_it
         Iteration cap; estimates still moving then (the flat kernel can, rarely, alternate
         between two neighbour sets) are kept where they are.
     merge_fraction : float
-        A converged estimate closer than ``merge_fraction`` times a denser one's kernel radius
-        joins that denser one's mode. Default 1: a flat window stops wherever the mean of its
-        points is its centre, so sampling noise leaves many such fixed points around one
-        density peak, and a kernel of radius r cannot resolve two maxima closer than r.
+        Default 1: a kernel of radius r cannot resolve two maxima closer than r.
 
     Returns
     -------
     modes : (n_modes, n_params) ndarray
-        By decreasing density (increasing radius). Each is a converged estimate (the densest of
-        those merged into it), not an average of them, so it is a fixed point of mean shift.
+        By decreasing density (increasing radius). Each is a converged mean-shift estimate.
     radii : (n_modes,) ndarray
         Distance from each mode to its ``n_neighbours``-th nearest trajectory point: the kernel
         radius at convergence.
@@ -89,63 +172,42 @@ def mean_shift_modes(Y, n_neighbours: int, every: int, tol: float = 1e-6, max_it
     ----------
     Paper section 3.3; Comaniciu & Meer's sample mean shift.
     """
-    Y = _check_trajectory(Y)
-    n, every = int(n_neighbours), int(every)
-    if not 1 <= n <= len(Y):
-        raise ValueError(f"n_neighbours={n_neighbours} must lie in [1, {len(Y)}] (the number of frames)")
-    if every < 1:
-        raise ValueError(f"every={every} must be at least 1 (1 starts mean shift from every frame)")
-    if not tol > 0 or int(max_iter) < 1 or not merge_fraction >= 0:
-        raise ValueError(f"tol={tol} must be positive, max_iter={max_iter} at least 1 and "
-                         f"merge_fraction={merge_fraction} non-negative")
-    tree = cKDTree(Y)
-    step_tol = tol * _scale(Y)
-    x = Y[::every].copy()
-    active = np.arange(len(x))
-    for _ in range(int(max_iter)):
-        new = _knn_mean(tree, Y, x[active], n)
-        moved = np.linalg.norm(new - x[active], axis=1)
-        x[active] = new
-        active = active[moved >= step_tol]
-        if not len(active):
-            break
-    dist, _ = tree.query(x, k=n)
-    radius = dist.reshape(len(x), n)[:, -1]
-    # densest first: each unclaimed estimate becomes a mode and claims the unclaimed ones nearby
-    est_tree = cKDTree(x)
-    claimed = np.zeros(len(x), bool)
-    keep = []
-    for i in np.argsort(radius, kind="stable"):
-        if claimed[i]:
-            continue
-        near = np.asarray(est_tree.query_ball_point(x[i], merge_fraction * radius[i]), int)
-        claimed[near] = True
-        keep.append(i)
-    return x[keep], radius[keep]
+    modes, radii, _ = _modes_and_basins(Y, n_neighbours, every, tol, max_iter, merge_fraction)
+    return modes, radii
 
 
-def find_nodes(Y, modes, radii, *, bridge: int = 3,
+def _runs(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Run-length encoding: the length and the label of each run of equal labels."""
+    start = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])
+    return np.diff(np.r_[start, len(labels)]), labels[start]
+
+
+def find_nodes(Y, modes, radii, *, basin=None, min_run: int = 3,
                min_gap: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Nodes: one per visit of the trajectory to a mode's basin.
 
-    A frame belongs to a mode's basin if it lies within the mode's radius; a frame within several
-    radii belongs to the mode with the smallest distance / radius. A *visit* is a maximal run of
-    consecutive frames belonging to the same mode, where runs of one mode separated by at most
-    ``bridge`` frames belonging to no mode count as one visit: a trajectory jittering across the
-    edge of a window would otherwise give a node at every crossing. The visit's node is its frame
-    nearest the mode. Of two consecutive nodes fewer than ``min_gap`` frames apart (visits of
-    adjacent basins that only touch), only the one nearer its mode relative to its radius is
-    kept, so every piece spans at least ``min_gap`` frame intervals (``min_gap + 1`` frames).
+    Each frame is in one mode's basin or in none. A *visit* is a run of consecutive frames in
+    one basin, cleaned of jitter at the basin's edge: a stretch of runs (in a basin or in none)
+    each shorter than ``min_run`` frames joins the runs on both sides if they are visits to the
+    same mode, and is no visit otherwise. The visit's node is its frame nearest the mode (among
+    its frames in the basin). Of two consecutive nodes fewer than ``min_gap`` frames apart, only the one
+    nearer its mode (relative to the mode's radius) is kept, so every piece spans at least
+    ``min_gap`` frame intervals (``min_gap + 1`` frames).
 
     Parameters
     ----------
     Y : (n_frames, n_params) ndarray
     modes : (n_modes, n_params) ndarray
     radii : (n_modes,) ndarray
-        Basin radius of each mode (from :func:`mean_shift_modes`).
-    bridge : int
-        Longest excursion out of a basin, in frames, that does not end the visit (>= 0; 0 ends
-        a visit at every exit).
+        Kernel radius of each mode (from :func:`mean_shift_modes`).
+    basin : (n_frames,) int ndarray, optional
+        The mode whose basin holds each frame (-1 for none), as :func:`segment` finds it: the
+        mode reached by climbing the density. If None, a frame is in a mode's basin when it lies
+        within the mode's radius, and within several radii, in the one of smallest distance /
+        radius. That disc holds only the mode's ``n`` nearest frames, so a trajectory wandering
+        in a dense region larger than the disc leaves and re-enters it often.
+    min_run : int
+        Runs shorter than this, in frames, are jitter (>= 1; 1 keeps every run).
     min_gap : int
         Minimum number of frames from one node to the next (>= 1).
 
@@ -160,7 +222,7 @@ def find_nodes(Y, modes, radii, *, bridge: int = 3,
     References
     ----------
     Paper section 3.3 ("the trajectory points nearest to each local maxima are the nodes"),
-    read as one node per pass through a mode (METHOD section 3, open point).
+    read as one node per visit to a mode (METHOD section 3, open point).
     """
     Y = _check_trajectory(Y)
     modes = np.asarray(modes, dtype=float)
@@ -169,44 +231,56 @@ def find_nodes(Y, modes, radii, *, bridge: int = 3,
         raise ValueError(f"modes must be a non-empty (n_modes, {Y.shape[1]}) array, got shape {modes.shape}")
     if radii.shape != (len(modes),) or not (np.isfinite(radii).all() and (radii >= 0).all()):
         raise ValueError(f"radii must be {len(modes)} finite non-negative numbers, one per mode")
-    if int(bridge) < 0 or int(min_gap) < 1:
-        raise ValueError(f"bridge={bridge} must be at least 0 and min_gap={min_gap} at least 1 frame")
+    if int(min_run) < 1 or int(min_gap) < 1:
+        raise ValueError(f"min_run={min_run} and min_gap={min_gap} must be at least 1 frame")
     # a zero radius (a mode on repeated identical frames) still owns the frames at the mode
     r = np.maximum(radii, 1e-12 * _scale(Y))
-    balls = cKDTree(Y).query_ball_point(modes, r)
-    frames = np.concatenate([np.asarray(b, int) for b in balls])
-    owner_of = np.repeat(np.arange(len(modes)), [len(b) for b in balls])
-    rel = np.linalg.norm(Y[frames] - modes[owner_of], axis=1) / r[owner_of]
-    order = np.lexsort((rel, frames))
-    frames, owner_of, rel = frames[order], owner_of[order], rel[order]
-    first = np.r_[True, frames[1:] != frames[:-1]]
-    owner = np.full(len(Y), -1)
-    score = np.full(len(Y), np.inf)            # distance / radius to the owner; inf if unowned
-    owner[frames[first]] = owner_of[first]
-    score[frames[first]] = rel[first]
-    # bridge short unowned gaps between two runs of the same mode (run-length encoding)
+    if basin is None:
+        balls = cKDTree(Y).query_ball_point(modes, r)
+        frames = np.concatenate([np.asarray(b, int) for b in balls])
+        owner_of = np.repeat(np.arange(len(modes)), [len(b) for b in balls])
+        rel = np.linalg.norm(Y[frames] - modes[owner_of], axis=1) / r[owner_of]
+        order = np.lexsort((rel, frames))
+        frames, owner_of = frames[order], owner_of[order]
+        first = np.r_[True, frames[1:] != frames[:-1]]
+        owner = np.full(len(Y), -1)
+        owner[frames[first]] = owner_of[first]
+    else:
+        owner = np.asarray(basin)
+        if owner.shape != (len(Y),) or owner.dtype.kind not in "iu" or not (
+                (owner >= -1) & (owner < len(modes))).all():
+            raise ValueError(f"basin must hold {len(Y)} integers in [-1, {len(modes)}), one per frame")
+    # jitter: a stretch of runs shorter than min_run joins the visits on both sides if they are
+    # to the same mode, and no visit otherwise
     start = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
     length = np.diff(np.r_[start, len(owner)])
     value = owner[start]
-    gap = np.zeros(len(start), bool)
-    gap[1:-1] = (value[1:-1] < 0) & (value[:-2] == value[2:]) & (length[1:-1] <= bridge)
-    value[gap] = value[np.flatnonzero(gap) - 1]
-    visit_owner = np.repeat(value, length)
-    run = np.cumsum(np.r_[True, visit_owner[1:] != visit_owner[:-1]])
-    owned = np.flatnonzero(visit_owner >= 0)
-    if not len(owned):
+    long = length >= min_run
+    index = np.arange(len(value))
+    before = np.maximum.accumulate(np.where(long, index, -1))
+    after = np.minimum.accumulate(np.where(long, index, len(value))[::-1])[::-1]
+    inner = ~long & (before >= 0) & (after < len(value))
+    joined = np.full(len(value), -1)
+    joined[inner] = np.where(value[before[inner]] == value[after[inner]], value[before[inner]], -1)
+    visit = np.repeat(np.where(long, value, joined), length)
+    run = np.cumsum(np.r_[True, visit[1:] != visit[:-1]])
+    cand = np.flatnonzero((visit >= 0) & (owner == visit))
+    if not len(cand):
         return np.zeros(0, int), np.zeros(0, int)
-    owned = owned[np.lexsort((score[owned], run[owned]))]      # per run, the frame nearest the mode first
-    nodes = owned[np.r_[True, run[owned][1:] != run[owned][:-1]]]
+    score = np.linalg.norm(Y[cand] - modes[visit[cand]], axis=1) / r[visit[cand]]
+    order = np.lexsort((score, run[cand]))            # per visit, the frame nearest the mode first
+    cand, score = cand[order], score[order]
+    first = np.r_[True, run[cand][1:] != run[cand][:-1]]
+    nodes, score = cand[first], score[first]
     # sequential by nature: whether a node survives depends on the survivor before it
     keep = [0]
     for i in range(1, len(nodes)):
         if nodes[i] - nodes[keep[-1]] >= min_gap:
             keep.append(i)
-        elif score[nodes[i]] < score[nodes[keep[-1]]]:
+        elif score[i] < score[keep[-1]]:
             keep[-1] = i
     nodes = nodes[keep]
-    return nodes, owner[nodes]
+    return nodes, visit[nodes]
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,11 +294,11 @@ class Segmentation:
     nodes : (n_nodes,) int ndarray
         Strictly increasing frame indices.
     node_modes : (n_nodes,) int ndarray
-    n_neighbours : int
-        The ``n`` used.
-    every : int
-        The ``m`` used.
-    bridge, min_gap : int
+    basin : (n_frames,) int ndarray
+        The mode whose basin holds each frame (-1 for none).
+    n_neighbours, every : int
+        The ``n`` and ``m`` used.
+    min_run, min_gap : int
         The visit rules used (see :func:`find_nodes`).
     """
 
@@ -232,9 +306,10 @@ class Segmentation:
     radii: np.ndarray
     nodes: np.ndarray
     node_modes: np.ndarray
+    basin: np.ndarray
     n_neighbours: int
     every: int
-    bridge: int = 3
+    min_run: int = 3
     min_gap: int = 2
 
     def pieces(self) -> np.ndarray:
@@ -253,8 +328,12 @@ def default_every(n_neighbours: int) -> int:
 
 
 def segment(Y, n_neighbours: int | None = None, every: int | None = None, *,
-            bridge: int = 3, min_gap: int = 2) -> Segmentation:
-    """Split a trajectory at the nodes where it passes its density modes.
+            min_run: int = 3, min_gap: int = 2) -> Segmentation:
+    """Split a trajectory at the nodes where it visits its density modes.
+
+    Modes come from :func:`mean_shift_modes`; each frame's basin is the mode its density climb
+    reaches (frames climbing to a peak no start reached are in none); the nodes come from
+    :func:`find_nodes` with those basins.
 
     Parameters
     ----------
@@ -262,20 +341,21 @@ def segment(Y, n_neighbours: int | None = None, every: int | None = None, *,
         At least ``min_gap + 1`` frames (3 by default), room for two nodes.
     n_neighbours : int, optional
         ``n``. Default ``max(10, round(sqrt(n_frames)))`` (capped at ``n_frames``): the paper
-        gives none. Consecutive frames are close, so a kernel of ``n`` points must reach beyond
-        one pass of the trajectory to measure where passes *accumulate*; ``sqrt(N)`` is the
-        classic consistent choice for k-nearest-neighbour density estimates (k grows, k/N
-        shrinks) and gives 18, 33 and 141 points for the paper's 317, 1069 and 20000 frames.
-        It does not depend on the number of parameters ``d``: the points lie along a curve
-        whose passes, not the ambient dimension, set the local density.
+        gives none. The window must reach beyond one pass of the trajectory, whose consecutive
+        frames are close, to measure where passes *accumulate*, and stay smaller than a dense
+        region, or it drags the mode out of it. ``sqrt(N)`` is the classic consistent choice
+        for nearest-neighbour density estimates (``n`` grows while ``n / N`` shrinks) and gives
+        18, 33 and 141 for the paper's 317, 1069 and 20000 frames. Larger ``n`` gives fewer
+        modes and longer pieces. It does not depend on the number of parameters ``d``: the
+        points lie along a curve whose passes, not the ambient dimension, set the local density.
     every : int, optional
         ``m``. Default ``max(1, floor(sqrt(n)))``: a start lies in every stretch of ``m``
-        frames, far fewer than the ``n`` points of a mode's window, so no mode is missed
+        frames, far fewer than the ``n`` frames around a mode, so no mode is missed
         ("negligible effect", paper section 3.3), while the number of starts grows only as
         ``N**0.75``.
-    bridge : int
-        Default 3: an excursion out of a basin lasting at most 3 frames (0.12 s at 25 fps) is
-        jitter at the window's edge, not a new visit (see :func:`find_nodes`).
+    min_run : int
+        Default 3: a visit to a basin, or an absence from it, of fewer than 3 frames (0.12 s at
+        25 fps) is jitter at its edge (see :func:`find_nodes`).
     min_gap : int
         Default 2: a piece has at least 3 frames (see :func:`find_nodes`).
 
@@ -295,10 +375,10 @@ def segment(Y, n_neighbours: int | None = None, every: int | None = None, *,
     Y = _check_trajectory(Y, min_frames=max(int(min_gap), 1) + 1)
     n = default_n_neighbours(len(Y)) if n_neighbours is None else int(n_neighbours)
     m = default_every(n) if every is None else int(every)
-    modes, radii = mean_shift_modes(Y, n, m)
-    nodes, node_modes = find_nodes(Y, modes, radii, bridge=bridge, min_gap=min_gap)
+    modes, radii, basin = _modes_and_basins(Y, n, m, _TOL, _MAX_ITER, _MERGE_FRACTION)
+    nodes, node_modes = find_nodes(Y, modes, radii, basin=basin, min_run=min_run, min_gap=min_gap)
     if len(nodes) < 2:
         raise ValueError(f"segmentation found {len(nodes)} node(s) in {len(Y)} frames with "
                          f"n_neighbours={n}; at least 2 are needed: lower n_neighbours (more, "
                          "smaller modes) or pass a longer trajectory that revisits its modes")
-    return Segmentation(modes, radii, nodes, node_modes, n, m, int(bridge), int(min_gap))
+    return Segmentation(modes, radii, nodes, node_modes, basin, n, m, int(min_run), int(min_gap))

@@ -1,0 +1,217 @@
+"""Tests of the behaviour model: fit, generation with and without residuals, persistence."""
+
+import json
+
+import numpy as np
+import pytest
+
+from replicate.ar import fit_ar2
+from replicate.behaviour import BehaviourModel
+from replicate.compare import compare
+
+FPS = 25.0
+# Five actions between three nodes A, B, C: (start node, end node, bump axis, bump height).
+ACTIONS = [(0, 1, 2, 1.5), (1, 0, 2, -1.5), (1, 0, 3, 1.5), (0, 2, 3, -1.5), (2, 0, 2, 1.5)]
+# The source holds each node for this many frames. Mean shift then needs a window wider than one
+# hold's frames at a node (about 700 of 3000 frames sit at each node) to see one density mode
+# per node instead of one per hold; the default sqrt(N) = 55 finds a mode per hold.
+N_NEIGHBOURS = 700
+
+
+def next_action(history, rng):
+    """The grammar: at B, action 1 if the action before the last was 4, else 2 (second order);
+    at A, 0 or 3 at random; at C, 4."""
+    end = ACTIONS[history[-1]][1]
+    if end == 1:
+        return 1 if len(history) > 1 and history[-2] == 4 else 2
+    if end == 0:
+        return 0 if rng.random() < 0.5 else 3
+    return 4
+
+
+def behaviour_source(n_frames, seed=0, d=4, jitter=0.02, noise=0.03, hold=8, duration=(8, 13)):
+    """A trajectory of actions: eased moves between jittered node points, each with a bump of
+    random amplitude (0.8-1.2 times its template) and a random duration, then a hold.
+
+    Returns the ``(n_frames, d)`` trajectory and the action of each frame (-1 while holding).
+    """
+    rng = np.random.default_rng(seed)
+    nodes = np.zeros((3, d))
+    nodes[0, 0], nodes[1, 0], nodes[2, 1] = -3, 3, 4
+    frames, actions, history = [], [], [0]
+    pos, total = nodes[0] + jitter * rng.standard_normal(d), 0
+    while total < n_frames:
+        a = history[-1]
+        _, end_node, axis, height = ACTIONS[a]
+        end = nodes[end_node] + jitter * rng.standard_normal(d)
+        n = int(rng.integers(*duration))
+        u = np.arange(1, n + 1) / n
+        bump = np.zeros(d)
+        bump[axis] = height * rng.uniform(0.8, 1.2)
+        path = pos + np.outer((1 - np.cos(np.pi * u)) / 2, end - pos) + np.outer(np.sin(np.pi * u), bump)
+        frames += [path, np.repeat(end[None], hold, axis=0)]
+        actions += [np.full(n, a), np.full(hold, -1)]
+        total, pos = total + n + hold, end
+        history.append(next_action(history, rng))
+    Y = np.concatenate(frames)[:n_frames]
+    return Y + noise * rng.standard_normal(Y.shape), np.concatenate(actions)[:n_frames]
+
+
+def true_actions(model, actions):
+    """The action of each fitted piece (the one whose middle frame it contains), -1 if it
+    contains none or several."""
+    moving = actions >= 0
+    first = np.flatnonzero(moving & (np.r_[-1, actions[:-1]] != actions))
+    last = np.flatnonzero(moving & (np.r_[actions[1:], -1] != actions))
+    middle = (first + last) // 2
+    out = np.full(len(model.pieces_), -1)
+    for i, (a, b) in enumerate(model.pieces_):
+        inside = middle[(middle >= a) & (middle < b)]
+        if len(inside) == 1:
+            out[i] = actions[inside[0]]
+    return out
+
+
+def junction_steps(Y, labels):
+    """Frame-to-frame steps at label changes (junctions) and elsewhere."""
+    step = np.linalg.norm(np.diff(Y, axis=0), axis=1)
+    at = labels[1:] != labels[:-1]
+    return step[at], step[~at]
+
+
+@pytest.fixture(scope="module")
+def source():
+    return behaviour_source(3000, seed=0)
+
+
+@pytest.fixture(scope="module")
+def model(source):
+    return BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(source[0], FPS)
+
+
+def test_fitted_attributes(model, source):
+    Y = source[0]
+    P = len(model.pieces_)
+    assert model.d_ == 4 and model.fps_ == FPS
+    assert model.labels_.shape == (P,) and set(model.labels_) == set(range(5))
+    assert len(model.groups_) == 5 and sum(g.n_members_ for g in model.groups_) == P
+    assert model.label_lengths_.sum() == P
+    assert model.vlmm_.n_labels_ == 5 and model.vlmm_.counts_[()].sum() == P
+    np.testing.assert_array_equal(model.pieces_, model.segmentation_.pieces())
+    assert model.pieces_[-1, 1] < len(Y)
+
+
+def test_recovers_the_actions_and_their_grammar(model, source):
+    actions = true_actions(model, source[1])
+    matched = actions >= 0
+    assert matched.mean() >= 0.9                    # pieces are single actions
+    table = np.zeros((5, 5), int)                   # group x action
+    np.add.at(table, (model.labels_[matched], actions[matched]), 1)
+    assert table.max(axis=1).sum() / table.sum() >= 0.9      # each group is one action
+    assert table.max(axis=0).sum() / table.sum() >= 0.9      # each action is one group
+    group = table.argmax(axis=0)                    # action -> its group
+    # the second-order rule at node B: "4 0" -> 1, "1 0" or "2 0" -> 2
+    vlmm = model.vlmm_
+    assert vlmm.next_distribution([group[4], group[0]])[group[1]] > 0.9
+    assert vlmm.next_distribution([group[1], group[0]])[group[2]] > 0.9
+    assert vlmm.next_distribution([group[3]])[group[4]] > 0.9
+
+
+def test_samples_score_like_the_source_and_better_than_ar2(model, source):
+    Y = source[0]
+    generated, _ = model.sample(len(Y), rng=1)
+    independent, _ = behaviour_source(len(Y), seed=1)
+    ar = fit_ar2(Y).simulate(len(Y), rng=1)
+    ours, theirs, baseline = (compare(Y, X) for X in (generated, independent, ar))
+    # measured over 5 seeds: position 0.90-0.93 (ours), 0.99 (source), 0.36 (AR); speed 0.83,
+    # 0.95, 0.63. Ours loses a little to the source: each group's PCA drops the frame noise.
+    assert ours["position"].mu > theirs["position"].mu - 0.15
+    assert ours["position"].mu > baseline["position"].mu + 0.3
+    assert ours["speed"].mu > theirs["speed"].mu - 0.2
+    assert ours["speed"].mu > baseline["speed"].mu + 0.1
+
+
+def test_linear_residual_model_is_exact(model):
+    # the same seed makes the same pieces with and without residuals; their difference on each
+    # piece is w_i * e, with w falling linearly from 1 at its first frame to 0 at its (dropped)
+    # last one
+    with_res, labels = model.sample(2000, rng=4)
+    without, labels2 = model.sample(2000, rng=4, residuals=False)
+    np.testing.assert_array_equal(labels, labels2)
+    starts = np.r_[0, np.flatnonzero(labels[1:] != labels[:-1]) + 1]
+    diff = with_res - without
+    np.testing.assert_array_equal(diff[:starts[1]], 0)                 # the first piece is kept
+    for a, b in zip(starts[1:-1], starts[2:]):
+        w = 1 - np.arange(b - a) / (b - a)
+        np.testing.assert_allclose(diff[a:b], np.outer(w, diff[a]), atol=1e-9)
+
+
+def test_residuals_remove_the_jumps_at_junctions():
+    # nodes jittered per visit, so the pieces of one group start at varied points
+    Y, _ = behaviour_source(3000, seed=0, jitter=0.4)
+    model = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(Y, FPS)
+    at, within = junction_steps(*model.sample(5000, rng=0))
+    at_raw, within_raw = junction_steps(*model.sample(5000, rng=0, residuals=False))
+    # measured over 4 seeds: 0.6-0.8 and 4.9-5.3 times the median step within a piece
+    assert np.median(at) < 1.5 * np.median(within)
+    assert np.median(at_raw) > 3 * np.median(within_raw)
+
+
+def test_sample_shapes_and_labels(model):
+    for n in (0, 1, 7, 500):
+        Y, labels = model.sample(n, rng=0)
+        assert Y.shape == (n, 4) and labels.shape == (n,)
+    assert set(np.unique(labels)) <= set(range(5))
+
+
+def test_determinism_and_save_load(model, tmp_path):
+    a, la = model.sample(1000, rng=11)
+    b, lb = model.sample(1000, rng=11)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(la, lb)
+    assert not np.array_equal(a, model.sample(1000, rng=12)[0])
+    model.save(tmp_path / "behaviour")
+    meta = json.loads((tmp_path / "behaviour.json").read_text())
+    assert meta["kind"] == "BehaviourModel" and meta["params"]["n_groups"] == 5
+    loaded = BehaviourModel.load(tmp_path / "behaviour")
+    for residuals in (True, False):
+        c, lc = loaded.sample(1000, rng=11, residuals=residuals)
+        d, ld = model.sample(1000, rng=11, residuals=residuals)
+        np.testing.assert_array_equal(c, d)
+        np.testing.assert_array_equal(lc, ld)
+    np.testing.assert_array_equal(loaded.segmentation_.nodes, model.segmentation_.nodes)
+    assert loaded.vlmm_.to_text() == model.vlmm_.to_text()
+
+
+def test_no_piece_or_context_crosses_a_sequence_boundary(source):
+    Y = source[0]
+    lengths = [1500, 1500]
+    model = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(Y, FPS, lengths=lengths)
+    seq = np.repeat([0, 1], lengths)
+    assert (seq[model.pieces_[:, 0]] == seq[model.pieces_[:, 1]]).all()
+    assert len(model.label_lengths_) >= 2 and model.label_lengths_.sum() == len(model.pieces_)
+    every = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(Y, FPS)
+    assert len(model.pieces_) == len(every.pieces_) - 1       # the straddling piece is dropped
+
+
+@pytest.mark.parametrize("Y, fps, kwargs, match", [
+    (np.full((100, 3), np.nan), FPS, {}, "Y contains NaN"),
+    (np.zeros((100, 0)), FPS, {}, "n_params >= 1"),
+    (np.zeros(100), FPS, {}, r"\(n_frames, n_params\) array"),
+    (np.random.default_rng(0).standard_normal((100, 3)), 0, {}, "fps=0 must be a positive"),
+    (np.random.default_rng(0).standard_normal((100, 3)), -25, {}, "fps=-25 must be a positive"),
+    (np.random.default_rng(0).standard_normal((5, 3)), FPS, {"n_groups": 12},
+     "Y has 5 frames; at least n_groups \\+ 1 = 13 are needed"),
+    (np.random.default_rng(0).standard_normal((100, 3)), FPS, {"lengths": [50, 40]},
+     "lengths must be positive integers summing to the 100 frames"),
+])
+def test_bad_input(Y, fps, kwargs, match):
+    lengths = kwargs.pop("lengths", None)
+    with pytest.raises(ValueError, match=match):
+        BehaviourModel(**kwargs).fit(Y, fps, lengths=lengths)
+
+
+def test_more_groups_than_pieces(source):
+    Y = source[0][:300]
+    with pytest.raises(ValueError, match=r"n_groups=200 exceeds the \d+ sub-trajectories found in 300 frames"):
+        BehaviourModel(n_groups=200, n_neighbours=70).fit(Y, FPS)
