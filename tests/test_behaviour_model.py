@@ -12,10 +12,10 @@ from replicate.compare import compare
 FPS = 25.0
 # Five actions between three nodes A, B, C: (start node, end node, bump axis, bump height).
 ACTIONS = [(0, 1, 2, 1.5), (1, 0, 2, -1.5), (1, 0, 3, 1.5), (0, 2, 3, -1.5), (2, 0, 2, 1.5)]
-# The source holds each node for this many frames. Mean shift then needs a window wider than one
-# hold's frames at a node (about 700 of 3000 frames sit at each node) to see one density mode
-# per node instead of one per hold; the default sqrt(N) = 55 finds a mode per hold.
-N_NEIGHBOURS = 700
+# About 500 of the 3000 frames hold at each node. Mean shift needs a window spanning many holds
+# to see one density mode per node: 150 to 400 neighbours find exactly the 3 nodes on every seed
+# tried, while the default sqrt(N) = 55 also finds modes inside the holds and along the moves.
+N_NEIGHBOURS = 300
 
 
 def next_action(history, rng):
@@ -123,7 +123,7 @@ def test_samples_score_like_the_source_and_better_than_ar2(model, source):
     independent, _ = behaviour_source(len(Y), seed=1)
     ar = fit_ar2(Y).simulate(len(Y), rng=1)
     ours, theirs, baseline = (compare(Y, X) for X in (generated, independent, ar))
-    # measured over 5 seeds: position 0.90-0.93 (ours), 0.99 (source), 0.36 (AR); speed 0.83,
+    # measured over 5 seeds: position 0.96 (ours), 0.99 (source), 0.36 (AR); speed 0.84-0.85,
     # 0.95, 0.63. Ours loses a little to the source: each group's PCA drops the frame noise.
     assert ours["position"].mu > theirs["position"].mu - 0.15
     assert ours["position"].mu > baseline["position"].mu + 0.3
@@ -148,11 +148,11 @@ def test_linear_residual_model_is_exact(model):
 
 def test_residuals_remove_the_jumps_at_junctions():
     # nodes jittered per visit, so the pieces of one group start at varied points
-    Y, _ = behaviour_source(3000, seed=0, jitter=0.4)
+    Y, _ = behaviour_source(3000, seed=0, jitter=0.6)
     model = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(Y, FPS)
     at, within = junction_steps(*model.sample(5000, rng=0))
     at_raw, within_raw = junction_steps(*model.sample(5000, rng=0, residuals=False))
-    # measured over 4 seeds: 0.6-0.8 and 4.9-5.3 times the median step within a piece
+    # measured over 4 seeds: 0.6-1.0 and 5.2-5.8 times the median step within a piece
     assert np.median(at) < 1.5 * np.median(within)
     assert np.median(at_raw) > 3 * np.median(within_raw)
 

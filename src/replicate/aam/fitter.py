@@ -148,6 +148,7 @@ class AAMFitter:
         steps += [(n_c + j, st) for j, sts in enumerate(self.T_STEPS) for st in sts]
         index = np.array([k for k, _ in steps])
         size = np.array([st for _, st in steps])
+        onehot = np.eye(n_c + 4)[index]                  # (n_steps, n_params + 4): sums by parameter
         num = np.zeros((m.frame_.n_samples, n_c + 4))
         errors, displaced = [], []
         for image, pts in zip(images, shapes):
@@ -170,7 +171,7 @@ class AAMFitter:
             errors.append(float(np.mean(r[0] ** 2)))
             displaced += list(np.mean(r[len(steps) + 1:] ** 2, axis=1))
             # least-squares slope of the residual against each parameter's displacement
-            np.add.at(num.T, index, (r[1:len(steps) + 1] - r[0]) * size[:, None])
+            num += ((r[1:len(steps) + 1] - r[0]) * size[:, None]).T @ onehot
         den = np.bincount(index, weights=size ** 2, minlength=n_c + 4) * len(errors)
         self.jacobian_ = num / den
         self.update_ = np.linalg.pinv(self.jacobian_)

@@ -75,6 +75,7 @@ class _Groups:
         self.active[b] = False
 
     def variance(self, i: np.ndarray) -> np.ndarray:
+        """Total variance of groups ``i`` (clipped at 0 against rounding)."""
         return np.maximum(self.q[i] / self.n[i] - self.g[i] / self.n[i] ** 2, 0.0)
 
 
