@@ -45,7 +45,8 @@ def test_short_pieces(n_points):
     assert s.shape == (50, 3) and delta.shape == (50,)
     np.testing.assert_array_equal(s[[0, -1]], points[[0, -1]])
     assert delta[-1] == pytest.approx(t[-1]) and np.all(np.diff(delta) > 0)
-    np.testing.assert_allclose(piece_to_frames(s, delta, FPS), points, atol=1e-12)
+    # PCHIP is exact for a line and within rounding of the spline for a parabola
+    np.testing.assert_allclose(piece_to_frames(s, delta, FPS), points, atol=1e-6 * np.ptp(points))
 
 
 def test_stationary_piece_is_resampled_equally_in_time():
@@ -59,7 +60,8 @@ def test_round_trip_reproduces_the_frames():
     s, delta = resample_piece(points, t)
     frames = piece_to_frames(s, delta, FPS)
     assert frames.shape == points.shape
-    np.testing.assert_allclose(frames, points, atol=1e-4 * np.ptp(points))
+    # PCHIP (not a C2 spline) back to frames: about 2e-4 of the range on this curve
+    np.testing.assert_allclose(frames, points, atol=5e-4 * np.ptp(points))
 
 
 def test_piece_to_frames_repairs_sampled_timings():
@@ -120,3 +122,20 @@ def test_bad_input():
     sub = extract_subtrajectories(points, [[0, 5]], FPS)
     with pytest.raises(ValueError, match="time_weight"):
         sub.vectors(0)
+
+
+def test_piece_to_frames_never_overshoots_a_jittered_timing():
+    """Generated timings can be far from monotone; the frames must not fly off (a plain running
+    maximum of δ sent some pieces beyond twice their range)."""
+    from replicate.behaviour.subtrajectory import piece_to_frames
+
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for _ in range(300):
+        s = np.cumsum(rng.normal(size=(50, 3)), axis=0)
+        delta = np.linspace(0, 1.2, 50) + rng.normal(0, 0.05, 50)
+        frames = piece_to_frames(s, delta, fps=25)
+        span = s.max(axis=0) - s.min(axis=0)
+        over = np.maximum(frames - s.max(axis=0), s.min(axis=0) - frames) / span
+        worst = max(worst, over.max())
+    assert worst <= 1e-9                      # PCHIP never leaves the knots' range

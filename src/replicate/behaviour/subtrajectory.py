@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from .segment import _check_trajectory
 
@@ -168,7 +168,12 @@ def piece_to_frames(s, delta, fps: float) -> np.ndarray:
     Resampled points whose δ lie within a thousandth of a frame of the previous one are
     merged (their mean point, at their mean time), since a spline cannot pass through two points
     at one time; the first and the last merged points are the piece's own ``s[0]`` and ``s[-1]``,
-    at 0 and at ``δ[-1]``. A cubic spline of ``s`` over δ is then evaluated at frame times. The
+    at 0 and at ``δ[-1]``. A shape-preserving cubic spline (PCHIP) of ``s`` over δ is then
+    evaluated at frame times. A sampled δ often puts knots close in time but apart in ``s``,
+    where an interpolating C² cubic spline overshoots wildly (about 1.5% of sampled pieces went
+    beyond twice their own range, one by over 200 times); PCHIP, a piecewise cubic Hermite
+    interpolant, stays within the range of neighbouring knots in every dimension, at the price
+    of being exact only to about 1e-3 of the range on smooth measured pieces. The
     duration is rounded to a whole number of frames, at least 1, and the frame times stretched
     by the rounding (at most half a frame over the piece), so the first and last frames are
     exactly ``s[0]`` and ``s[-1]``: consecutive pieces share their junction frame, which the
@@ -209,6 +214,6 @@ def piece_to_frames(s, delta, fps: float) -> np.ndarray:
     knot_t[0], knot_t[-1] = 0.0, delta[-1]
     knot_s[0], knot_s[-1] = s[0], s[-1]
     n_intervals = max(1, int(round(delta[-1] * fps)))
-    frames = CubicSpline(knot_t, knot_s, axis=0)(np.arange(n_intervals + 1) * (delta[-1] / n_intervals))
+    frames = PchipInterpolator(knot_t, knot_s, axis=0)(np.arange(n_intervals + 1) * (delta[-1] / n_intervals))
     frames[0], frames[-1] = s[0], s[-1]
     return frames
