@@ -24,6 +24,7 @@ from .video import VideoReader
 
 __all__ = ["frame_strip", "frames_every", "frames_every_indices", "draw_landmarks", "video_html",
            "mode_gallery", "fit_before_after", "errors_over_time", "trajectory_3d", "basin_plot",
+           "acceleration_spectrum",
            "publish_video", "markdown_table"]
 
 
@@ -434,3 +435,38 @@ def basin_plot(basin: dict):
     axes[0, 0].set_ylabel("success (%)")
     fig.tight_layout()
     return fig
+
+
+# --- behaviour -------------------------------------------------------------------------------------
+
+def acceleration_spectrum(trajectories: dict, fps: float, mode: int = 0, ax=None):
+    """Power spectrum of the acceleration (second difference) of one mode, per trajectory.
+
+    Jitter, the AR process's visual flaw in the paper, shows as excess power at high
+    frequencies.
+
+    Parameters
+    ----------
+    trajectories : dict of str to (n_frames, d) ndarray
+    fps : float
+    mode : int
+        The appearance mode (0-based).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+    from scipy.signal import welch
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 3.2))
+    for name, Y in trajectories.items():
+        acc = np.diff(np.asarray(Y)[:, mode], n=2)
+        f, p = welch(acc, fs=fps, nperseg=min(256, len(acc)))
+        ax.semilogy(f, p, label=name, lw=1)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel(f"power of the acceleration of c{mode + 1}")
+    ax.legend(fontsize=8)
+    ax.figure.tight_layout()
+    return ax.figure

@@ -66,7 +66,7 @@ def encode_video(model: AAM, frames: Iterable[np.ndarray], shapes: np.ndarray, p
     dict
         ``c`` ``(n_frames, n_params)``, ``T`` ``(n_frames, 2, 3)``.
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     shapes = np.asarray(shapes, float)
     cs, Ts = [], []

@@ -132,7 +132,7 @@ class AAMTracker:
         -------
         TrackResult
         """
-        from tqdm.auto import tqdm
+        from tqdm import tqdm
 
         model, f = self.fitter.model, self.fitter
         out: dict[str, list] = {k: [] for k in ("c", "T", "shapes", "errors", "global_search",

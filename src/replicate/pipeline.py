@@ -1,0 +1,239 @@
+"""The whole replication for one video: track, model, generate, score, render.
+
+video ──track──▶ Y ──fit──▶ our model, AR(2), i.i.d. Gaussian ──sample──▶ generated Y ──score──▶
+Table 1 row; generated Y ──synthesise──▶ video. The notebooks and the ``replicate`` command both
+call these functions. Trajectories are ``(n_frames, n_params)`` arrays of appearance parameters.
+
+References
+----------
+Bettinger & Cootes, FG 2004, Figure 1, §3–§5; METHOD.md.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .aam import AAMFitter, AAMTracker, TrackResult, build_from_annotations
+from .ar import AR2Process, fit_ar2
+from .behaviour import BehaviourModel
+from .compare import compare, paired_test
+from .io import write_text_atomic
+from .video import VideoReader, VideoWriter
+
+__all__ = ["GaussianIID", "track_video", "fit_models", "generate", "score", "junction_jumps",
+           "render_trajectory", "write_results", "MODELS"]
+
+#: The generators compared, in the order of the table's columns.
+MODELS = ("ours", "ours_no_residuals", "ar2", "iid")
+
+
+class GaussianIID:
+    """The floor: independent frames from a Gaussian fitted to the trajectory (no dynamics).
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+    """
+
+    def __init__(self, Y: np.ndarray):
+        Y = np.asarray(Y, float)
+        self.mean = Y.mean(axis=0)
+        self.cov = np.atleast_2d(np.cov(Y, rowvar=False))
+
+    def simulate(self, n: int, rng=None) -> np.ndarray:
+        """``(n, d)`` independent draws."""
+        return np.random.default_rng(rng).multivariate_normal(self.mean, self.cov, size=n)
+
+
+def track_video(video, annotations, progress: bool = False) -> tuple[AAMFitter, TrackResult, float]:
+    """Build an AAM from a video's annotated frames and track every frame.
+
+    Returns
+    -------
+    fitter : AAMFitter
+    result : TrackResult
+        ``result.c`` is the trajectory ``Y``.
+    fps : float
+    """
+    fitter, frames, shapes = build_from_annotations(video, annotations)
+    if frames[0] != 0:
+        raise ValueError(f"{annotations}: frame 0 must be annotated (the tracker starts from it); "
+                         f"the first annotated frame is {frames[0]}")
+    reader = VideoReader(video)
+    result = AAMTracker(fitter).track(reader, shapes[0], n_frames=len(reader), progress=progress)
+    return fitter, result, reader.fps
+
+
+def fit_models(Y: np.ndarray, fps: float, **behaviour_params) -> dict:
+    """Our behaviour model, the AR(2) baseline and the i.i.d. floor, fitted to ``Y``.
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+    fps : float
+    **behaviour_params
+        Passed to :class:`BehaviourModel` (``n_groups``, ``n_neighbours``, ``every``, ...).
+
+    Returns
+    -------
+    dict
+        ``{"behaviour": BehaviourModel, "ar2": AR2Process, "iid": GaussianIID}``.
+    """
+    ar = fit_ar2(Y)
+    if not ar.is_stable():
+        raise ValueError(f"the AR(2) fit is unstable (spectral radius {ar.spectral_radius():.3f}); "
+                         "its simulation would diverge: use a longer or smoother trajectory")
+    return {"behaviour": BehaviourModel(**behaviour_params).fit(Y, fps), "ar2": ar, "iid": GaussianIID(Y)}
+
+
+def generate(models: dict, Y: np.ndarray, n_frames: int, seed: int) -> dict:
+    """One trajectory of ``n_frames`` from every generator, all from one seed.
+
+    The AR process starts from the first two training points, as in the paper.
+
+    Returns
+    -------
+    dict
+        ``{name: (n_frames, d) ndarray}`` for :data:`MODELS`, and ``"labels"``: the group of
+        every frame of ours (the same for both residual settings: the same seed draws the same
+        labels and pieces).
+    """
+    behaviour: BehaviourModel = models["behaviour"]
+    ours, labels = behaviour.sample(n_frames, rng=seed, residuals=True)
+    plain, _ = behaviour.sample(n_frames, rng=seed, residuals=False)
+    ar: AR2Process = models["ar2"]
+    return {"ours": ours, "ours_no_residuals": plain,
+            "ar2": ar.simulate(n_frames, rng=seed, initial=np.asarray(Y)[:2]),
+            "iid": models["iid"].simulate(n_frames, rng=seed), "labels": labels}
+
+
+def score(Y: np.ndarray, generated: np.ndarray, pairs: str = "upper") -> dict:
+    """Position and speed overlaps of a generated trajectory with the reference ``Y``.
+
+    Returns
+    -------
+    dict
+        ``{"position": Overlap, "speed": Overlap}`` (:func:`replicate.compare.compare`).
+    """
+    return compare(Y, generated, pairs=pairs)
+
+
+def junction_jumps(Y: np.ndarray, labels: np.ndarray) -> dict:
+    """Steps at the junctions between generated pieces against the steps inside them.
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+        A generated trajectory.
+    labels : (n_frames,) int ndarray
+        The piece label of every frame; a junction is a frame whose label differs from the
+        previous one (consecutive pieces of one group are not told apart, which only hides
+        junctions).
+
+    Returns
+    -------
+    dict
+        ``junction`` and ``within``: median step norms; ``ratio``: their quotient.
+    """
+    steps = np.linalg.norm(np.diff(Y, axis=0), axis=1)
+    at = np.diff(labels) != 0
+    junction, within = float(np.median(steps[at])), float(np.median(steps[~at]))
+    return {"junction": junction, "within": within, "ratio": junction / within}
+
+
+def render_trajectory(fitter: AAMFitter, Y: np.ndarray, T: np.ndarray, size: tuple[int, int], path,
+                      fps: float, gain: float = 40.0, offset: float = 128.0, progress: bool = False) -> Path:
+    """Render a trajectory of appearance parameters as an H.264 video through the AAM.
+
+    Parameters
+    ----------
+    fitter : AAMFitter
+        Its model draws the faces.
+    Y : (n_frames, n_params) ndarray
+    T : (2, 3) ndarray
+        One similarity placing every face (e.g. the mean pose of the tracked video): the
+        behaviour lives in ``c``, head turns included.
+    size : (int, int)
+        Frame ``(width, height)``.
+    path : str or Path
+        Output ``.mp4``, written atomically.
+
+    Returns
+    -------
+    Path
+    """
+    import cv2
+    from tqdm import tqdm
+
+    model = fitter.model
+    path = Path(path)
+    with VideoWriter(path, fps, size) as out:
+        for c in tqdm(Y, desc=f"rendering {path.name}", unit="frame", disable=not progress):
+            grey = model.synthesise(c, T, size, background=float(offset), gain=gain, offset=offset)
+            out.write(cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR))
+    return path
+
+
+@dataclass
+class _Encoder(json.JSONEncoder):
+    def default(self, o):
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        return super().default(o)
+
+
+def write_results(path, results: dict) -> None:
+    """Write a results dict as JSON atomically (numpy values converted)."""
+    write_text_atomic(path, json.dumps(results, indent=1, cls=_Encoder))
+
+
+def significance(ours, ar2) -> float:
+    """p-value of the one-sided paired Wilcoxon test that ours overlaps more than AR(2) (per pair)."""
+    return float(paired_test(ours, ar2)[1])
+
+
+def high_frequency_ratio(Y: np.ndarray, reference: np.ndarray, fps: float, above: float = 5.0) -> float:
+    """Power of the acceleration above ``above`` Hz, relative to the reference's (all modes).
+
+    Values well above 1 mean jitter: frame-to-frame shaking that the original does not have.
+    """
+    from scipy.signal import welch
+
+    def power(X):
+        acc = np.diff(np.asarray(X, float), n=2, axis=0)
+        f, p = welch(acc, fs=fps, nperseg=min(256, len(acc)), axis=0)
+        return p[f >= above].sum()
+
+    return float(power(Y) / power(reference))
+
+
+def swing_rate(Y: np.ndarray, fps: float, mode: int = 0, reference: np.ndarray | None = None,
+               amplitude: float = 0.5) -> float:
+    """Completed swings (half cycles) per second in one mode: alternating extremes at least ``amplitude``
+    standard deviations (of ``reference``, default ``Y``) apart.
+
+    A head shake ("no") is a run of such swings in the mode that carries yaw; counting them
+    tells whether a generated video reproduces the gesture, not only its distribution.
+    """
+    x = np.asarray(Y, float)[:, mode]
+    ref = x if reference is None else np.asarray(reference, float)[:, mode]
+    step = amplitude * ref.std()
+    swings, state, extreme = 0, 0, x[0]          # state: +1 rising, -1 falling, 0 not yet moved
+    for v in x[1:]:                               # hysteresis: a turn counts once it exceeds `step`
+        if state >= 0 and v <= extreme - step:
+            swings += state == 1
+            state, extreme = -1, v
+        elif state <= 0 and v >= extreme + step:
+            swings += state == -1
+            state, extreme = 1, v
+        elif state == 1:
+            extreme = max(extreme, v)
+        elif state == -1:
+            extreme = min(extreme, v)
+    return swings / (len(x) / fps)
