@@ -6,7 +6,7 @@
 #   make data    render the synthetic videos into data/synth/{no,expressions,dialog}
 #   make clean   remove _build/        make distclean   also remove data/ and .venv/
 #
-# Overridable: SEED (1), SIZE (320x240), FRAMES (empty: the generator's default length),
+# Overridable: SEED (1), SEED2 (2, the second take), SIZE (320x240), FRAMES (empty: the generator's default length),
 # PYTHON (python3, used only to create the venv), PYTEST_ARGS.
 
 SHELL  := /bin/bash
@@ -16,6 +16,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.stamp
 
 SEED      ?= 1
+SEED2     ?= 2
 SIZE      ?= 320x240
 FRAMES    ?=
 SCENARIOS := no expressions dialog
@@ -41,10 +42,14 @@ $(STAMP): requirements.txt pyproject.toml
 	@touch $@
 
 # --- synthetic data: always invoked; the generator skips scenarios that are up to date ------------
+# each scenario twice: the training video (SEED) and another take of the same behaviour (SEED2),
+# the reference ceiling of Table 1
 data: venv
 	@for s in $(SCENARIOS); do \
 		( $(call timed,data $$s,$(PY) -m data_synth $$s --seed $(SEED) --size $(SIZE) \
 			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s) ) || exit 1; \
+		( $(call timed,data $$s-take2,$(PY) -m data_synth $$s --seed $(SEED2) --size $(SIZE) \
+			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s-take2) ) || exit 1; \
 	done
 
 # --- the book: papermill every notebook into _build/src/, then jupyter-book build -W -------------

@@ -1,7 +1,14 @@
 # Table of contents (Jupyter Book 1.x, sphinx-external-toc). Paths are relative to the repo root
-# and have no extension; book/build.py stages the executed notebooks under the same paths.
+# and have no extension; book/build.py stages the executed notebooks under the same paths. The
+# video_* pages are runs of the template book/behaviour_video.ipynb, one per synthetic video.
 format: jb-book
 root: book/intro
 chapters:
   - file: book/synthetic_faces
   - file: book/appearance_model
+  - file: book/table1
+    sections:
+      - file: book/video_no
+      - file: book/video_expressions
+      - file: book/video_dialog
+  - file: book/interpretations

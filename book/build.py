@@ -44,6 +44,34 @@ from urllib.parse import unquote, urlparse
 ROOT = Path(__file__).resolve().parent.parent
 BOOK = ROOT / "book"
 SKIP_NAMES = {"build.py", "__pycache__", ".ipynb_checkpoints"}
+#: The per-video template, run once for each synthetic video (Table 1's rows) into
+#: ``book/video_<scenario>.ipynb``; a reader reruns the same template on their own video.
+TEMPLATE = BOOK / "behaviour_video.ipynb"
+VIDEOS = (("no", "V1"), ("expressions", "V2"), ("dialog", "V3"))
+
+
+def retitle(notebook: Path, title: str) -> None:
+    """Give a run of the template its own page title (the first markdown cell's heading)."""
+    import nbformat
+
+    nb = nbformat.read(notebook, as_version=4)
+    first = next(c for c in nb.cells if c.cell_type == "markdown")
+    lines = first.source.split("\n")
+    first.source = "\n".join([f"# {title}"] + lines[1:])
+    nbformat.write(nb, notebook)
+
+
+def template_runs(src: Path, data_dir: Path, book_params: dict) -> list[tuple[Path, dict]]:
+    """Output notebook and parameters of each run of the per-video template."""
+    runs = []
+    for scenario, label in VIDEOS:
+        take, take2 = data_dir / scenario, data_dir / f"{scenario}-take2"
+        params = dict(book_params, video=str(take / "video.mp4"), annotations=str(take / "annotations"),
+                      name=scenario, label=label,
+                      reference_video=str(take2 / "video.mp4") if take2.is_dir() else "",
+                      reference_annotations=str(take2 / "annotations") if take2.is_dir() else "")
+        runs.append((src / "book" / f"video_{scenario}.ipynb", params))
+    return runs
 
 
 def log(msg: str) -> None:
@@ -86,7 +114,7 @@ def check_toc(notebooks: list[Path]) -> None:
     listed = set(re.findall(r"(?:root|file)\s*:\s*([^\s#]+)", toc))
     for nb in notebooks:
         rel = nb.relative_to(ROOT).with_suffix("").as_posix()
-        if rel not in listed:
+        if rel not in listed and nb != TEMPLATE:
             log(f"warning: {nb.relative_to(ROOT)} is not in _toc.yml; it runs but is not in the book")
 
 
@@ -168,7 +196,8 @@ def main(argv=None) -> int:
     out = ROOT / "_build"
     src, html_dir = out / "src", out / "html"
     data_dir = Path(args.data_dir).resolve()
-    book_params = {"data_dir": str(data_dir), "static_dir": str(src / "_static")}
+    book_params = {"data_dir": str(data_dir), "static_dir": str(src / "_static"),
+                   "results_dir": str(out / "results")}
     book_params.update({k: yaml.safe_load(v) for k, v in args.parameter})
     try:
         if not data_dir.is_dir():
@@ -178,9 +207,13 @@ def main(argv=None) -> int:
         check_toc(notebooks)
         log(f"staged sources in {src} ({time.perf_counter() - t:.1f} s)")
         for nb in notebooks:
-            t = time.perf_counter()
-            run_notebook(nb, src / nb.relative_to(ROOT), book_params)
-            log(f"executed {nb.relative_to(ROOT)} ({time.perf_counter() - t:.1f} s)")
+            runs = template_runs(src, data_dir, book_params) if nb == TEMPLATE else [(src / nb.relative_to(ROOT), book_params)]
+            for target, params in runs:
+                t = time.perf_counter()
+                run_notebook(nb, target, params)
+                if nb == TEMPLATE:
+                    retitle(target, f"{params['label']}: {params['name']}")
+                log(f"executed {nb.relative_to(ROOT)} -> {target.name} ({time.perf_counter() - t:.1f} s)")
         if args.no_html:
             return 0
         t = time.perf_counter()

@@ -12,7 +12,6 @@ Bettinger & Cootes, FG 2004, Figure 1, §3–§5; METHOD.md.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -178,7 +177,6 @@ def render_trajectory(fitter: AAMFitter, Y: np.ndarray, T: np.ndarray, size: tup
     return path
 
 
-@dataclass
 class _Encoder(json.JSONEncoder):
     def default(self, o):
         if isinstance(o, np.generic):
