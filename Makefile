@@ -3,7 +3,8 @@
 #   make book    venv + synthetic data (cached) + papermill + strict HTML build -> _build/html/
 #   make test    venv + pytest (all tests)
 #   make bench   venv + every bench/*.py
-#   make data    render the synthetic videos into data/synth/{no,expressions,dialog}
+#   make data    render the synthetic videos into data/synth/{no,expressions,dialog}[-take2]
+#   make expected  regenerate tests/expected/table1.json (the values CI checks)
 #   make clean   remove _build/        make distclean   also remove data/ and .venv/
 #
 # Overridable: SEED (1), SEED2 (2, the second take), SIZE (320x240), FRAMES (empty: the generator's default length),
@@ -28,7 +29,7 @@ PYTEST_ARGS ?=
 timed = t0=$$(date +%s%N); $(2); rc=$$?; dt=$$(( ($$(date +%s%N) - t0) / 100000000 )); \
 	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s"; exit $$rc
 
-.PHONY: all venv data book test bench clean distclean
+.PHONY: all venv data book test bench expected clean distclean
 
 all: book
 
@@ -59,6 +60,10 @@ book: venv data
 
 test: venv
 	@$(call timed,test,$(PY) -m pytest $(PYTEST_ARGS))
+
+# regenerate tests/expected/table1.json (explain the change in its commit)
+expected: venv
+	@$(call timed,expected,$(PY) tests/table_run.py)
 
 bench: venv
 	@shopt -s nullglob; scripts=(bench/*.py); \

@@ -26,7 +26,9 @@ Everything goes under ``_build/`` at the repo root. Stages, each timed:
    execution off (``_config.yml``), so any warning fails the build. Jupyter Book writes into
    ``<path-output>/_build/``, so the HTML lands in ``_build/html/`` (open
    ``_build/html/index.html``), next to ``_build/jupyter_execute/`` and ``_build/.doctrees/``.
-4. **Check.** Every ``<video src>`` / ``<source src>`` of the built pages must resolve to a file.
+4. **Check.** Every ``<video src>`` / ``<source src>`` of the built pages must resolve to a file,
+   and every page must load in headless chromium with its images and videos and without fetching
+   anything from the network (``book/check_html.py``; skipped with a note without chromium).
 """
 
 from __future__ import annotations
@@ -41,9 +43,12 @@ import time
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import check_html  # noqa: E402  (book/check_html.py, beside this script)
+
 ROOT = Path(__file__).resolve().parent.parent
 BOOK = ROOT / "book"
-SKIP_NAMES = {"build.py", "__pycache__", ".ipynb_checkpoints"}
+SKIP_NAMES = {"build.py", "check_html.py", "__pycache__", ".ipynb_checkpoints"}
 #: The per-video template, run once for each synthetic video (Table 1's rows) into
 #: ``book/video_<scenario>.ipynb``; a reader reruns the same template on their own video.
 TEMPLATE = BOOK / "behaviour_video.ipynb"
@@ -229,7 +234,13 @@ def main(argv=None) -> int:
             raise BuildError(f"jupyter-book reported success but wrote no {html_dir / 'index.html'}")
         log(f"built HTML in {html_dir} ({time.perf_counter() - t:.1f} s)")
         n_videos = check_media(html_dir)
-        log(f"{n_videos} video links resolve; total {time.perf_counter() - t0:.1f} s")
+        log(f"{n_videos} video links resolve")
+        t = time.perf_counter()
+        problems = check_html.check(html_dir)
+        if problems:
+            raise BuildError("the browser check found problems:\n  " + "\n  ".join(problems))
+        log(f"every page loads in headless chromium with its images and videos, nothing fetched "
+            f"from the network ({time.perf_counter() - t:.1f} s); total {time.perf_counter() - t0:.1f} s")
         log(f"open {html_dir / 'index.html'}")
     except BuildError as e:
         print(f"[book] error: {e}", file=sys.stderr, flush=True)

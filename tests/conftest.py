@@ -1,0 +1,6 @@
+"""Let tests import their shared helpers (tests/table_run.py)."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -1,0 +1,57 @@
+"""The reduced Table 1 run shared by tests/test_table1.py and `make expected`.
+
+The book runs the paper's sizes (317, 1069 and 20000 frames); the test runs V1 and V2 at full
+length and the dialog at 3000 frames, so that CI stays within minutes. Same seeds, same numbers.
+"""
+
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+EXPECTED = ROOT / "tests" / "expected" / "table1.json"
+VIDEOS = (("no", "V1", None), ("expressions", "V2", None), ("dialog", "V3", 3000))
+KINDS = ("position", "speed")
+MODELS = ("ours", "ours_no_residuals", "ar2", "ceiling", "iid")
+
+
+def run(workdir: Path) -> dict:
+    """Render the data, run the per-video template for each video, and return the results."""
+    import json
+
+    import papermill as pm
+
+    from data_synth.generate import render_sequence
+
+    workdir = Path(workdir)
+    for scenario, label, frames in VIDEOS:
+        render_sequence(scenario, workdir / "data" / scenario, seed=1, n_frames=frames, progress=False)
+        render_sequence(scenario, workdir / "data" / f"{scenario}-take2", seed=2, n_frames=frames, progress=False)
+        data = workdir / "data"
+        pm.execute_notebook(str(ROOT / "book" / "behaviour_video.ipynb"), str(workdir / f"video_{scenario}.ipynb"),
+                            cwd=str(workdir), kernel_name="python3", progress_bar=False, parameters=dict(
+                                video=str(data / scenario / "video.mp4"), annotations=str(data / scenario / "annotations"),
+                                name=scenario, label=label, reference_video=str(data / f"{scenario}-take2" / "video.mp4"),
+                                reference_annotations=str(data / f"{scenario}-take2" / "annotations"),
+                                render_seconds=4.0, results_dir=str(workdir / "results"), static_dir=str(workdir / "static")))
+    return {s: json.loads((workdir / "results" / f"{s}.json").read_text()) for s, _, _ in VIDEOS}
+
+
+def table(results: dict) -> dict:
+    """The values CI checks: each cell's mean overlap, and the visual claims' measures."""
+    out = {}
+    for s, r in results.items():
+        out[s] = {f"{m}_{k}": round(r["scores"][m][k]["mu"], 4) for m in MODELS for k in KINDS}
+        out[s].update({k: round(v, 3) for k, v in r["claims"].items()})
+    return out
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        values = table(run(Path(tmp)))
+    from replicate.io import write_text_atomic
+
+    write_text_atomic(EXPECTED, json.dumps(values, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {EXPECTED}", file=sys.stderr)
