@@ -36,9 +36,9 @@ all: book
 # --- virtualenv: rebuilt only when the pins or the package metadata change -----------------------
 venv: $(STAMP)
 
-$(STAMP): requirements.txt pyproject.toml
+$(STAMP): requirements.txt requirements-dlib.txt pyproject.toml
 	@test -x $(PY) || { echo "[venv] creating $(VENV) with $$(command -v $(PYTHON))"; $(PYTHON) -m venv $(VENV); }
-	@$(call timed,venv,$(PY) -m pip install --quiet -r requirements.txt && \
+	@$(call timed,venv,$(PY) -m pip install --quiet -r requirements.txt -r requirements-dlib.txt && \
 		$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .)
 	@touch $@
 

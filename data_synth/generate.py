@@ -159,7 +159,7 @@ def render_sequence(scenario: str, out, seed: int = 1, n_frames: int | None = No
     bool
         True if it rendered, False if the folder was already up to date.
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     out = Path(out)
     actions, controls, pose = simulate(scenario, seed, n_frames, fps)

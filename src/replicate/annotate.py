@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DlibAnnotator"]
+__all__ = ["DlibAnnotator", "annotate_video"]
 
 
 class DlibAnnotator:
@@ -58,3 +58,74 @@ class DlibAnnotator:
         face = max(faces, key=lambda r: r.width() * r.height())
         shape = self._predictor(rgb, face)
         return np.array([(p.x, p.y) for p in shape.parts()], dtype=float)
+
+
+def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progress: bool = True) -> np.ndarray:
+    """Mark an evenly spread subset of a video's frames with dlib and write them as ``.pts`` files.
+
+    Frame 0 is always among them (the tracker starts from it). The files are written into a
+    temporary folder that replaces ``out_dir`` only when every frame is done.
+
+    Parameters
+    ----------
+    video : str or Path
+    out_dir : str or Path
+        Folder of ``NNNNNN.pts`` files to create.
+    count : int
+        Frames to annotate (fewer for short videos: at most a third of them).
+    max_tries : int
+        Frames without a face after which the video is declared faceless.
+    progress : bool
+
+    Returns
+    -------
+    (n,) int ndarray
+        The annotated frames (those where a face was found).
+
+    Raises
+    ------
+    ValueError
+        If no face is found in frame 0 or in any of the first ``max_tries`` frames tried.
+    """
+    import os
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from .landmarks import write_pts
+    from .video import VideoReader
+
+    reader = VideoReader(video)
+    n = len(reader)
+    wanted = np.unique(np.round(np.linspace(0, n - 1, max(1, min(count, n // 3)))).astype(int))
+    annotate = DlibAnnotator()
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    found, tried = [], 0
+    try:
+        frames = reader.read(wanted)
+        for i, frame in zip(tqdm(wanted, desc="annotating", unit="frame", disable=not progress), frames):
+            points = annotate(frame)
+            tried += 1
+            if points is None:
+                if not found and tried >= max_tries:
+                    raise ValueError(f"{video}: no face found in any of the {tried} frames tried")
+                continue
+            if i != 0 and not found:
+                raise ValueError(f"{video}: dlib finds no face in frame 0, where tracking starts, but "
+                                 f"finds one in frame {i}; trim the video to start on a visible face")
+            write_pts(tmp / f"{i:06d}.pts", points)
+            found.append(i)
+        if not found:
+            raise ValueError(f"{video}: no face found in any of the {tried} frames tried")
+        if out_dir.exists():
+            shutil.rmtree(out_dir)
+        os.chmod(tmp, 0o755)
+        os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return np.array(found)

@@ -64,6 +64,9 @@ def track_video(video, annotations, progress: bool = False) -> tuple[AAMFitter, 
                          f"the first annotated frame is {frames[0]}")
     reader = VideoReader(video)
     result = AAMTracker(fitter).track(reader, shapes[0], n_frames=len(reader), progress=progress)
+    if len(result.c) < len(reader):
+        raise ValueError(f"{video}: truncated or corrupt: its header announces {len(reader)} frames but "
+                         f"only {len(result.c)} decode; re-encode or re-download it")
     return fitter, result, reader.fps
 
 
@@ -82,6 +85,13 @@ def fit_models(Y: np.ndarray, fps: float, **behaviour_params) -> dict:
     dict
         ``{"behaviour": BehaviourModel, "ar2": AR2Process, "iid": GaussianIID}``.
     """
+    Y = np.asarray(Y, float)
+    k = behaviour_params.get("n_groups", BehaviourModel().n_groups)
+    needed = max(2 * Y.shape[1] + 3, 3 * k + 1)
+    if len(Y) < needed:
+        raise ValueError(f"the trajectory has {len(Y)} frames; modelling it needs at least {needed} "
+                         f"({k} groups of sub-trajectories of at least 3 frames, and 2d + 3 = "
+                         f"{2 * Y.shape[1] + 3} for the AR(2) fit): use a longer video or fewer groups")
     ar = fit_ar2(Y)
     if not ar.is_stable():
         raise ValueError(f"the AR(2) fit is unstable (spectral radius {ar.spectral_radius():.3f}); "
