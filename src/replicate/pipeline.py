@@ -23,8 +23,9 @@ from .compare import compare, paired_test
 from .io import write_text_atomic
 from .video import VideoReader, VideoWriter
 
-__all__ = ["GaussianIID", "track_video", "fit_models", "generate", "score", "junction_jumps",
-           "render_trajectory", "write_results", "MODELS"]
+__all__ = ["GaussianIID", "track_video", "fit_models", "generate", "score", "significance",
+           "junction_jumps", "high_frequency_ratio", "swing_rate", "render_trajectory", "write_results",
+           "MODELS"]
 
 #: The generators compared, in the order of the table's columns.
 MODELS = ("ours", "ours_no_residuals", "ar2", "iid")
@@ -64,7 +65,9 @@ def track_video(video, annotations, progress: bool = False) -> tuple[AAMFitter, 
                          f"the first annotated frame is {frames[0]}")
     reader = VideoReader(video)
     result = AAMTracker(fitter).track(reader, shapes[0], n_frames=len(reader), progress=progress)
-    if len(result.c) < len(reader):
+    # containers may overstate the count by a frame or two (variable frame rate); a truncated
+    # file loses far more
+    if len(result.c) < len(reader) - max(2, len(reader) // 100):
         raise ValueError(f"{video}: truncated or corrupt: its header announces {len(reader)} frames but "
                          f"only {len(result.c)} decode; re-encode or re-download it")
     return fitter, result, reader.fps
