@@ -1,6 +1,6 @@
 """The behaviour model: segmentation, sub-trajectories, grouping, group models (paper section 3)."""
 
-from .segment import Segmentation, find_nodes, mean_shift_modes, segment
+from .segmentation import Segmentation, find_nodes, mean_shift_modes, segment
 from .subtrajectory import SubTrajectories, extract_subtrajectories, piece_to_frames, resample_piece
 from .grouping import GroupingResult, group_subtrajectories
 from .groups import GroupModel, split_vector

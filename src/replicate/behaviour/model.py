@@ -10,7 +10,7 @@ import numpy as np
 from ..io import load_model, save_model
 from .groups import GroupModel, split_vector
 from .grouping import GroupingResult, group_subtrajectories
-from .segment import Segmentation, segment
+from .segmentation import Segmentation, segment
 from .subtrajectory import extract_subtrajectories, piece_to_frames
 from .vlmm import VLMM
 
@@ -59,7 +59,7 @@ class BehaviourModel:
         members for its PCA while keeping the VLMM's alphabet small for its counts. Must not
         exceed the number of pieces found.
     n_neighbours, every : int, optional
-        Mean shift's ``n`` and ``m``; defaults as in :func:`replicate.behaviour.segment.segment`.
+        Mean shift's ``n`` and ``m``; defaults as in :func:`replicate.behaviour.segmentation.segment`.
     n_samples : int, default 50
         Points per resampled piece (the thesis' 50).
     time_weight : float, default 1.0

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
-from .segment import _check_trajectory
+from .segmentation import _check_trajectory
 
 __all__ = ["SubTrajectories", "resample_piece", "extract_subtrajectories", "piece_to_frames"]
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from replicate.behaviour.segment import Segmentation, find_nodes, mean_shift_modes, segment
+from replicate.behaviour.segmentation import Segmentation, find_nodes, mean_shift_modes, segment
 
 CENTRES = np.array([[0.0, 0.0], [20.0, 0.0], [0.0, 20.0]])
 VISITS = [0, 1, 0, 2, 0, 1, 0, 2, 0, 1, 0, 2, 0]
