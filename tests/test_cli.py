@@ -151,3 +151,27 @@ def test_report_builds_html(clip, tmp_path):
     page = (out / "html" / "report.html").read_text()
     assert "Scores" in page and "<video" in page and page.count("<img") >= 4
     assert json.loads((out / "results" / "video.json").read_text())["frames"] == 317   # named after the file
+
+
+def test_one_based_names_and_no_frame_zero(clip, tmp_path):
+    """300-VW numbers the first frame 1; and tracking must not need frame 0 annotated."""
+    import shutil as sh
+
+    from replicate.aam.evaluate import landmark_errors
+    from replicate.pipeline import track_video
+
+    one_based = tmp_path / "one"
+    one_based.mkdir()
+    for f in sorted((clip / "annotations").glob("*.pts")):
+        sh.copy(f, one_based / f"{int(f.stem) + 1:06d}.pts")
+    truth = np.load(clip / "landmarks.npy")
+    _, a, _ = track_video(clip / "video.mp4", clip / "annotations")
+    _, b, _ = track_video(clip / "video.mp4", one_based, index_base=1)
+    np.testing.assert_allclose(a.c, b.c)
+    late = tmp_path / "late"
+    sh.copytree(clip / "annotations", late)
+    for f in sorted(late.glob("*.pts"))[:10]:          # the first annotated frame is now 30
+        f.unlink()
+    _, c, _ = track_video(clip / "video.mp4", late)
+    assert len(c.c) == len(truth)
+    assert landmark_errors(c.shapes, truth).mean() < 0.02          # the first 30 frames tracked backwards

@@ -110,7 +110,8 @@ def cmd_run(args) -> None:
     with _output_folder(out) as work:
         t0 = time.perf_counter()
         annotations = _annotations(args, work)
-        fitter, tracked, fps = pipeline.track_video(args.video, annotations, progress=not args.quiet)
+        fitter, tracked, fps = pipeline.track_video(args.video, annotations, progress=not args.quiet,
+                                                    index_base=args.index_base)
         Y = tracked.c
         _log(args, f"tracked {len(Y)} frames ({int(tracked.global_search.sum())} global searches)")
         models = pipeline.fit_models(Y, fps, n_groups=args.groups)
@@ -164,6 +165,7 @@ def cmd_report(args) -> None:
         params = dict(video=str(Path(args.video).resolve()), annotations=str(Path(annotations).resolve()),
                       name=name, label=name, reference_video="", reference_annotations="",
                       n_groups=args.groups, seed=args.seed, render_seconds=args.seconds,
+                      index_base=args.index_base,
                       results_dir=str(work / "results"), static_dir=str(src / "_static"))
         _log(args, f"running {template.name} with papermill")
         try:
@@ -199,7 +201,8 @@ def cmd_track(args) -> None:
     from . import pipeline
 
     out = _check_output_file(Path(args.out))
-    fitter, tracked, fps = pipeline.track_video(args.video, args.annotations, progress=not args.quiet)
+    fitter, tracked, fps = pipeline.track_video(args.video, args.annotations, progress=not args.quiet,
+                                                index_base=args.index_base)
     _save_npz(out, Y=tracked.c, fps=fps, T=tracked.T, shapes=tracked.shapes, errors=tracked.errors,
               global_search=tracked.global_search)
     fitter.save(out.with_name(out.stem + "-aam"))
@@ -255,10 +258,12 @@ def _parser() -> argparse.ArgumentParser:
     def inputs(s):
         s.add_argument("video", help="the video file")
         g = s.add_mutually_exclusive_group(required=True)
-        g.add_argument("--annotations", help="folder of .pts files named by frame index (frame 0 included)")
+        g.add_argument("--annotations", help="folder of .pts files named by frame index")
         g.add_argument("--auto-annotate", type=int, metavar="N",
                        help="annotate N evenly spread frames with dlib instead (pip install -r requirements-dlib.txt)")
         s.add_argument("--out", required=True, help="output folder (replaced at the end, never half-written)")
+        s.add_argument("--index-base", type=int, default=0, choices=(0, 1),
+                       help="the number naming the first frame in the .pts file names (0; 1 for 300-VW style)")
         s.add_argument("--groups", type=int, default=12, help="K, the number of sub-trajectory groups (12)")
         s.add_argument("--seed", type=int, default=0, help="generation seed (0)")
         s.add_argument("--seconds", type=float, default=60.0, help="length of the rendered videos (60)")
@@ -273,6 +278,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("video")
     s.add_argument("--annotations", required=True, help="folder of .pts files named by frame index")
     s.add_argument("--out", required=True, help="trajectory .npz to write (the AAM goes beside it)")
+    s.add_argument("--index-base", type=int, default=0, choices=(0, 1),
+                   help="the number naming the first frame in the .pts file names (0; 1 for 300-VW style)")
     s = add("fit", cmd_fit, "fit our behaviour model to a trajectory")
     s.add_argument("trajectory", help="a .npz written by `replicate track`")
     s.add_argument("--out", required=True, help="model base name (writes .npz and .json)")

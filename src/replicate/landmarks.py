@@ -135,11 +135,12 @@ def read_pts(path: str | os.PathLike) -> np.ndarray:
     return points
 
 
-def annotation_files(folder: str | os.PathLike) -> dict[int, Path]:
+def annotation_files(folder: str | os.PathLike, index_base: int = 0) -> dict[int, Path]:
     """The ``.pts`` files of a folder by frame index, ascending.
 
-    The frame index is the last run of digits in the file name, so ``frame_12.pts`` and
-    ``000012.pts`` both name frame 12.
+    The frame index is the last run of digits in the file name minus ``index_base``, so
+    ``frame_12.pts`` and ``000012.pts`` both name frame 12, or frame 11 with ``index_base=1``
+    (datasets that number the first frame 1, such as 300-VW).
 
     Raises
     ------
@@ -159,20 +160,25 @@ def annotation_files(folder: str | os.PathLike) -> dict[int, Path]:
         digits = re.findall(r"\d+", f.stem)
         if not digits:
             raise ValueError(f"{f}: the file name carries no frame index; name it like 000123.pts")
-        i = int(digits[-1])
+        i = int(digits[-1]) - index_base
+        if i < 0:
+            raise ValueError(f"{f}: names frame {i + index_base}, before the first frame "
+                             f"({index_base}); check index_base")
         if i in indexed:
             raise ValueError(f"{f} and {indexed[i]} both name frame {i}")
         indexed[i] = f
     return dict(sorted(indexed.items()))
 
 
-def read_annotation_folder(folder: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+def read_annotation_folder(folder: str | os.PathLike, index_base: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Read every ``.pts`` file of a folder, each named by its frame index (``000123.pts``).
 
     Parameters
     ----------
     folder : str or Path
         A folder of ``.pts`` files (see :func:`annotation_files` for the naming).
+    index_base : int
+        The number that names the video's first frame (0, or 1 for 1-based datasets).
 
     Returns
     -------
@@ -186,7 +192,7 @@ def read_annotation_folder(folder: str | os.PathLike) -> tuple[np.ndarray, np.nd
     ValueError
         As :func:`annotation_files`, and if the files differ in their number of points.
     """
-    indexed = annotation_files(folder)
+    indexed = annotation_files(folder, index_base)
     frames = np.array(list(indexed))
     shapes = [read_pts(f) for f in indexed.values()]
     first = len(shapes[0])

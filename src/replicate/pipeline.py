@@ -49,22 +49,39 @@ class GaussianIID:
         return np.random.default_rng(rng).multivariate_normal(self.mean, self.cov, size=n)
 
 
-def track_video(video, annotations, progress: bool = False) -> tuple[AAMFitter, TrackResult, float]:
+def track_video(video, annotations, progress: bool = False, index_base: int = 0) -> tuple[AAMFitter, TrackResult, float]:
     """Build an AAM from a video's annotated frames and track every frame.
+
+    Tracking starts at the first annotated frame (frame 0 in the paper) and runs to the end; if
+    that is not frame 0, the frames before it are tracked backwards from it.
+
+    Parameters
+    ----------
+    video : str or Path
+    annotations : str or Path
+        Folder of ``.pts`` files named by frame index.
+    progress : bool
+    index_base : int
+        The number naming the first frame in the file names (0, or 1 for 1-based datasets).
 
     Returns
     -------
     fitter : AAMFitter
     result : TrackResult
-        ``result.c`` is the trajectory ``Y``.
+        ``result.c`` is the trajectory ``Y``, one row per frame of the video.
     fps : float
     """
-    fitter, frames, shapes = build_from_annotations(video, annotations)
-    if frames[0] != 0:
-        raise ValueError(f"{annotations}: frame 0 must be annotated (the tracker starts from it); "
-                         f"the first annotated frame is {frames[0]}")
+    import itertools
+
+    fitter, frames, shapes = build_from_annotations(video, annotations, index_base=index_base)
     reader = VideoReader(video)
-    result = AAMTracker(fitter).track(reader, shapes[0], n_frames=len(reader), progress=progress)
+    tracker = AAMTracker(fitter)
+    start = int(frames[0])
+    result = tracker.track(itertools.islice(reader, start, None), shapes[0], n_frames=len(reader) - start,
+                           progress=progress)
+    if start > 0:
+        before = tracker.track(reader.read(range(start - 1, -1, -1)), result.shapes[0], progress=False)
+        result = TrackResult.concatenate([before.reversed(), result])
     # containers may overstate the count by a frame or two (variable frame rate); a truncated
     # file loses far more
     if len(result.c) < len(reader) - max(2, len(reader) // 100):

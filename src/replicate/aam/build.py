@@ -12,7 +12,8 @@ from .model import AAM
 __all__ = ["build_from_annotations"]
 
 
-def build_from_annotations(video, annotations, **model_params) -> tuple[AAMFitter, np.ndarray, np.ndarray]:
+def build_from_annotations(video, annotations, index_base: int = 0,
+                           **model_params) -> tuple[AAMFitter, np.ndarray, np.ndarray]:
     """Build an AAM from the annotated frames of a video and train its fitter.
 
     Parameters
@@ -21,6 +22,8 @@ def build_from_annotations(video, annotations, **model_params) -> tuple[AAMFitte
         The video file.
     annotations : str or Path
         A folder of ``.pts`` files named by frame index (``000123.pts``).
+    index_base : int
+        The number that names the first frame in the file names (0, or 1 for 1-based datasets).
     **model_params
         Passed to :class:`AAM` (``shape_variance``, ``n_pixels``, ...).
 
@@ -39,8 +42,8 @@ def build_from_annotations(video, annotations, **model_params) -> tuple[AAMFitte
         Naming the file at fault: differing point counts, NaN, points outside the frame, frame
         indices past the end of the video, or fewer than 2 annotated frames.
     """
-    files = annotation_files(annotations)
-    frames, shapes = read_annotation_folder(annotations)
+    files = annotation_files(annotations, index_base)
+    frames, shapes = read_annotation_folder(annotations, index_base)
     reader = VideoReader(video)
     if frames[-1] >= len(reader):
         raise ValueError(f"{files[int(frames[-1])]}: names frame {frames[-1]}, but {video} has "

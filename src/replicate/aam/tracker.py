@@ -49,6 +49,15 @@ class TrackResult:
     gain: np.ndarray
     offset: np.ndarray
 
+    @classmethod
+    def concatenate(cls, parts: list["TrackResult"]) -> "TrackResult":
+        """Frames of several results in order, as one result."""
+        return cls(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in cls.__dataclass_fields__})
+
+    def reversed(self) -> "TrackResult":
+        """The frames in reverse order."""
+        return TrackResult(**{f: getattr(self, f)[::-1] for f in self.__dataclass_fields__})
+
     @property
     def pose(self) -> np.ndarray:
         """``(n_frames, 4)``: scale, rotation (degrees), tx, ty of each frame's similarity."""
