@@ -42,7 +42,10 @@ def _validate(images, shapes, names):
                              f"{size[1]}x{size[0]}; every training frame must have the same size")
         if not np.isfinite(pts).all():
             raise ValueError(f"{name}: its annotation has NaN or infinite coordinates")
-        if (pts < 0).any() or (pts[:, 0] > size[1] - 1).any() or (pts[:, 1] > size[0] - 1).any():
+        # a face at the frame's edge may have a few points just outside it (sampling repeats
+        # the border); points far outside are a wrong annotation
+        margin = 0.05 * np.array([size[1], size[0]])
+        if (pts < -margin).any() or (pts > np.array([size[1] - 1, size[0] - 1]) + margin).any():
             raise ValueError(f"{name}: annotated points lie outside the {size[1]}x{size[0]} frame; "
                              "check the annotation's coordinates (x, y in pixels)")
     return shapes, names
