@@ -2,9 +2,9 @@
 
 Usage (``make book`` calls this with the venv's python)::
 
-    python book/build.py [--data-dir data/synth] [-p NAME VALUE ...] [--no-html]
+    python book/build.py [--data-dir data/synth] [-p NAME VALUE ...] [--no-html] [--output-root DIR]
 
-Everything goes under ``_build/`` at the repo root. Stages, each timed:
+Everything goes under ``_build/`` at the repo root (or under ``--output-root``). Stages, each timed:
 
 1. **Stage.** ``_build/src/`` is emptied and receives copies of the repo-root ``_config.yml`` and
    ``_toc.yml`` (the source of truth), every non-notebook file of ``book/`` (markdown pages,
@@ -194,11 +194,13 @@ def main(argv=None) -> int:
     ap.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
                     help="extra notebook parameter (YAML value), passed to notebooks that declare it")
     ap.add_argument("--no-html", action="store_true", help="stage and execute only")
+    ap.add_argument("--output-root", default=str(ROOT),
+                    help="folder under which _build/ is written (default: the repo; tests use a temporary one)")
     args = ap.parse_args(argv)
 
     import yaml
 
-    out = ROOT / "_build"
+    out = Path(args.output_root).resolve() / "_build"
     src, html_dir = out / "src", out / "html"
     data_dir = Path(args.data_dir).resolve()
     book_params = {"data_dir": str(data_dir), "static_dir": str(src / "_static"),
