@@ -13,7 +13,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 from data_synth.generate import parse_size, render_sequence, simulate
 from data_synth.render import Renderer

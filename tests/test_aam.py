@@ -1,6 +1,5 @@
 """Tests of the appearance model: warps, Procrustes, synthesis and fitting, tracking, bad input."""
 
-import itertools
 
 import numpy as np
 import pytest
@@ -138,7 +137,6 @@ def test_save_and_load_give_the_same_fit(trained, clip, truth, tmp_path):
     b = again.fit(again.model.prepare(image), np.zeros(again.model.n_params), enc["T"])
     np.testing.assert_allclose(a.c, b.c, atol=1e-9)
     np.testing.assert_allclose(a.shape, b.shape, atol=1e-9)
-    AAM.load  # the model alone round-trips too
     trained.model.save(tmp_path / "model")
     np.testing.assert_allclose(AAM.load(tmp_path / "model").texture(a.c), trained.model.texture(a.c))
 

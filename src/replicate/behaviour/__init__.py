@@ -6,3 +6,7 @@ from .grouping import GroupingResult, group_subtrajectories
 from .groups import GroupModel, split_vector
 from .vlmm import VLMM
 from .model import BehaviourModel
+
+__all__ = ["Segmentation", "find_nodes", "mean_shift_modes", "segment", "SubTrajectories",
+           "extract_subtrajectories", "piece_to_frames", "resample_piece", "GroupingResult",
+           "group_subtrajectories", "GroupModel", "split_vector", "VLMM", "BehaviourModel"]
