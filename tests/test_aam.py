@@ -218,3 +218,15 @@ def test_nan_and_size_errors(truth):
         AAM().fit([], np.zeros((0, 68, 2)))
     with pytest.raises(ValueError, match="expected"):
         AAM().fit(images, truth[:2])
+
+
+def test_face_detector_finds_a_face_lost_far_away(trained, clip, truth):
+    image = VideoReader(clip / "video.mp4").read([60])[0]
+    grey = trained.model.prepare(image)
+    T = trained.model.encode(grey, truth[60], prepared=True)["T"].copy()
+    T[:, 2] += 0.7 * np.ptp(truth[60][:, 0]) * np.array([1.0, 0.0])     # beyond every shift
+    zero = np.zeros(trained.model.n_params)
+    blind = AAMTracker(trained, detector=False).global_search(grey, zero, T)
+    seeing = AAMTracker(trained).global_search(grey, zero, T)
+    assert landmark_errors(blind.shape[None], truth[60][None])[0] > 0.05
+    assert landmark_errors(seeing.shape[None], truth[60][None])[0] < 0.03

@@ -85,16 +85,21 @@ class AAMTracker:
         Rotations of the starts, in degrees.
     coarse_iterations : int
         Iterations from each start before the best few are refined.
+    detector : bool
+        Also start from the faces that OpenCV's frontal-face cascade finds in the frame, so that
+        a face lost far from its last position (beyond the shifts) can be found again.
     """
 
     def __init__(self, fitter: AAMFitter, threshold: float | None = None,
                  shifts=(-0.3, -0.15, 0.0, 0.15, 0.3), scales=(0.9, 1.0, 1.1), rotations=(-12.0, 0.0, 12.0),
-                 coarse_iterations: int = 3):
+                 coarse_iterations: int = 3, detector: bool = True):
         self.fitter = fitter
         self.threshold = threshold if threshold is not None else float(np.sqrt(
             np.percentile(fitter.training_errors_, 95) * np.median(fitter.displaced_errors_)))
         self.shifts, self.scales, self.rotations = shifts, scales, rotations
         self.coarse_iterations = coarse_iterations
+        self.detector = detector
+        self._cascade = None
 
     def _starts(self, T: np.ndarray) -> list[np.ndarray]:
         """Similarities around ``T``: every shift at the same scale and angle, and every scale and
@@ -114,11 +119,33 @@ class AAMTracker:
                     starts.append(compose_similarity(T, turn))
         return starts
 
+    def _detected_starts(self, grey: np.ndarray) -> list[np.ndarray]:
+        """Similarities placing the mean shape on the (at most two) largest detected faces."""
+        import cv2
+
+        if self._cascade is None:
+            self._cascade = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
+        if self._cascade.empty():
+            return []
+        faces = self._cascade.detectMultiScale(np.clip(grey, 0, 255).astype(np.uint8), 1.1, 4)
+        mean = self.fitter.model.mean_shape_
+        lo, hi = mean.min(axis=0), mean.max(axis=0)
+        starts = []
+        for x, y, w, h in sorted(faces, key=lambda b: -b[2] * b[3])[:2]:
+            # the cascade's box spans the brows to the chin: landmarks fill about its middle
+            # 78% across and its lower 70%
+            for k in (0.9, 1.0, 1.1):
+                s = k * 0.78 * w / (hi[0] - lo[0])
+                centre = np.array([x + 0.5 * w, y + 0.62 * h])
+                starts.append(np.c_[s * np.eye(2), centre - s * (lo + hi) / 2])
+        return starts
+
     def global_search(self, grey: np.ndarray, c: np.ndarray, T: np.ndarray, keep: int = 3) -> FitResult:
-        """Best fit over starts around ``T`` (from the appearance ``c``): a few iterations from
-        each, then full searches from the ``keep`` best."""
+        """Best fit over starts around ``T`` and on detected faces (from the appearance ``c``): a
+        few iterations from each, then full searches from the ``keep`` best."""
         f = self.fitter
-        coarse = sorted((f.fit(grey, c, T0, self.coarse_iterations) for T0 in self._starts(T)),
+        starts = self._starts(T) + (self._detected_starts(grey) if self.detector else [])
+        coarse = sorted((f.fit(grey, c, T0, self.coarse_iterations) for T0 in starts),
                         key=lambda r: r.error)
         return min((f.fit(grey, r.c, r.T) for r in coarse[:keep]), key=lambda r: r.error)
 
