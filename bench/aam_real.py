@@ -32,7 +32,11 @@ def main():
     if not videos:
         print(f"no videos in {args.videos}")
         return
-    annotate = DlibAnnotator()
+    try:
+        annotate = DlibAnnotator()
+    except ImportError as err:
+        print(f"skipped: {err}")
+        return
     for path in videos:
         frames = list(VideoReader(path))
         t = time.perf_counter()
