@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .io import write_npz_atomic
+
 __all__ = ["main"]
 
 
@@ -80,16 +82,6 @@ def _log(args, text: str) -> None:
         print(f"replicate: {text}", file=sys.stderr)
 
 
-def _save_npz(path: Path, **arrays) -> None:
-    import io
-
-    from .io import write_bytes_atomic
-
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    write_bytes_atomic(path, buf.getvalue())
-
-
 def _load_trajectory(path) -> tuple[np.ndarray, float]:
     path = Path(path)
     if not path.is_file():
@@ -126,7 +118,7 @@ def cmd_run(args) -> None:
         for m in ("ours", "ours_no_residuals", "ar2"):
             pipeline.render_trajectory(fitter, gen[m][:n_render], tracked.T.mean(axis=0), size,
                                        work / f"generated-{m}.mp4", fps, progress=not args.quiet)
-        _save_npz(work / "trajectories.npz", training=Y, fps=fps, **{m: gen[m] for m in pipeline.MODELS})
+        write_npz_atomic(work / "trajectories.npz", dict(training=Y, fps=fps, **{m: gen[m] for m in pipeline.MODELS}))
         fitter.save(work / "aam")
         models["behaviour"].save(work / "behaviour")
         models["ar2"].save(work / "ar2")
@@ -203,8 +195,8 @@ def cmd_track(args) -> None:
     out = _check_output_file(Path(args.out))
     fitter, tracked, fps = pipeline.track_video(args.video, args.annotations, progress=not args.quiet,
                                                 index_base=args.index_base)
-    _save_npz(out, Y=tracked.c, fps=fps, T=tracked.T, shapes=tracked.shapes, errors=tracked.errors,
-              global_search=tracked.global_search)
+    write_npz_atomic(out, dict(Y=tracked.c, fps=fps, T=tracked.T, shapes=tracked.shapes, errors=tracked.errors,
+              global_search=tracked.global_search))
     fitter.save(out.with_name(out.stem + "-aam"))
     print(f"{len(tracked.c)} frames, {tracked.c.shape[1]} parameters, "
           f"{int(tracked.global_search.sum())} global searches: {out}")
@@ -229,7 +221,7 @@ def cmd_generate(args) -> None:
         raise CLIError(str(err)) from None
     out = _check_output_file(Path(args.out))
     Y, labels = model.sample(args.frames, rng=args.seed, residuals=not args.no_residuals)
-    _save_npz(out, Y=Y, labels=labels, fps=model.fps_)
+    write_npz_atomic(out, dict(Y=Y, labels=labels, fps=model.fps_))
     print(f"{args.frames} frames: {out}")
 
 

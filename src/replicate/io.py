@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_text_atomic", "write_bytes_atomic", "save_model", "load_model"]
+__all__ = ["write_text_atomic", "write_bytes_atomic", "write_npz_atomic", "save_model", "load_model"]
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
@@ -34,6 +34,20 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_npz_atomic(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> None:
+    """Write numeric arrays to an ``.npz`` file atomically (object arrays are refused, so the
+    file loads with ``allow_pickle=False``)."""
+    import io
+
+    arrays = {k: np.asarray(v) for k, v in arrays.items()}
+    bad = [k for k, v in arrays.items() if v.dtype == object]
+    if bad:
+        raise TypeError(f"arrays {bad} have dtype object; only numeric arrays can be saved")
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    write_bytes_atomic(path, buf.getvalue())
 
 
 def _paths(path) -> tuple[Path, Path]:
@@ -61,16 +75,8 @@ def save_model(path: str | os.PathLike, kind: str, arrays: dict[str, np.ndarray]
     (Path, Path)
         The two files written.
     """
-    import io
-
     npz, js = _paths(path)
-    buf = io.BytesIO()
-    arrays = {k: np.asarray(v) for k, v in arrays.items()}
-    bad = [k for k, v in arrays.items() if v.dtype == object]
-    if bad:
-        raise TypeError(f"arrays {bad} have dtype object; only numeric arrays can be saved")
-    np.savez(buf, **arrays)
-    write_bytes_atomic(npz, buf.getvalue())
+    write_npz_atomic(npz, arrays)
     write_text_atomic(js, json.dumps({"kind": kind, **meta}, indent=1))
     return npz, js
 
