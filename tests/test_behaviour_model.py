@@ -170,9 +170,11 @@ def test_determinism_and_save_load(model, tmp_path):
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(la, lb)
     assert not np.array_equal(a, model.sample(1000, rng=12)[0])
-    model.save(tmp_path / "behaviour")
-    meta = json.loads((tmp_path / "behaviour.json").read_text())
-    assert meta["kind"] == "BehaviourModel" and meta["params"]["n_groups"] == 5
+    assert model.save(tmp_path / "behaviour") == tmp_path / "behaviour.npz"
+    assert [f.name for f in tmp_path.iterdir()] == ["behaviour.npz"]          # one file: no halves
+    with np.load(tmp_path / "behaviour.npz") as z:
+        meta = json.loads(str(z["__meta__"]))
+        assert str(z["__kind__"]) == "BehaviourModel" and meta["params"]["n_groups"] == 5
     loaded = BehaviourModel.load(tmp_path / "behaviour")
     for residuals in (True, False):
         c, lc = loaded.sample(1000, rng=11, residuals=residuals)

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from data_synth.generate import render_sequence
-from replicate.landmarks import read_pts, write_pts
 from replicate.video import write_video
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real"
@@ -44,84 +43,33 @@ def test_run_writes_everything(clip, tmp_path):
     results = json.loads((out / "results.json").read_text())
     assert results["frames"] == 317
     assert results["scores"]["ours"]["position"]["mu"] > results["scores"]["ar2"]["position"]["mu"]
-    for name in ("generated-ours.mp4", "generated-ar2.mp4", "trajectories.npz", "aam.npz", "behaviour.json"):
+    for name in ("generated-ours.mp4", "generated-ar2.mp4", "trajectories.npz", "aam.npz", "behaviour.npz", "ar2.npz", ".replicate-output.json"):
         assert (out / name).is_file(), name
-    assert not list(tmp_path.glob(".result.tmp-*"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["result"]
+    assert results["tracking"]["warning"] is None and results["tracking"]["global_searches"] == 0
 
 
 def test_the_pieces_chain(clip, tmp_path):
+    from replicate.pipeline import load_tracked_fitter, load_trajectory
+
     traj, model, gen = tmp_path / "traj.npz", tmp_path / "model", tmp_path / "gen.npz"
     assert replicate("track", clip / "video.mp4", "--annotations", clip / "annotations", "--out", traj, "--quiet").returncode == 0
     assert replicate("fit", traj, "--out", model, "--groups", "8").returncode == 0
     r = replicate("generate", model, "--frames", "300", "--out", gen)
     assert r.returncode == 0, r.stderr
-    with np.load(gen) as z:
-        assert z["Y"].shape[0] == 300
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["gen.npz", "model.npz", "traj.npz"]   # one file each
+    Y, fps = load_trajectory(gen)
+    assert Y.shape[0] == 300 and fps == 25
     r = replicate("compare", traj, traj, "--json")
     assert json.loads(r.stdout)["position"]["mu"] == pytest.approx(1.0)
-
-
-def bad_annotations(clip, tmp_path, case):
-    folder = tmp_path / "ann"
-    shutil.copytree(clip / "annotations", folder)
-    files = sorted(folder.glob("*.pts"))
-    if case == "count":
-        write_pts(files[3], read_pts(files[3])[:50])
-    elif case == "nan":
-        files[4].write_text(files[4].read_text().replace(files[4].read_text().split("\n")[5], "nan 3.0"))
-    elif case == "past_end":
-        shutil.copy(files[0], folder / "000900.pts")
-    elif case == "too_few":
-        for f in files[1:]:
-            f.unlink()
-    return folder
-
-
-@pytest.mark.parametrize("case, message", [
-    ("count", "every annotation must use the same point layout"),
-    ("nan", "NaN"),
-    ("past_end", "names frame 900"),
-    ("too_few", "at least 2 annotated frames"),
-])
-def test_bad_annotations(clip, tmp_path, case, message):
-    out = tmp_path / "out"
-    r = replicate("run", clip / "video.mp4", "--annotations", bad_annotations(clip, tmp_path, case), "--out", out, "--quiet")
-    assert r.returncode == 2
-    assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
-    assert not out.exists()
-
-
-def test_bad_videos(clip, tmp_path):
-    ann = clip / "annotations"
-    junk = tmp_path / "junk.mp4"
-    junk.write_bytes(np.random.default_rng(0).bytes(50000))
-    cut = tmp_path / "cut.mp4"
-    data = (clip / "video.mp4").read_bytes()
-    cut.write_bytes(data[: len(data) // 2])
-    for video, message in ((tmp_path / "missing.mp4", "no such video file"), (junk, "not a readable video"),
-                           (cut, "past the end")):
-        out = tmp_path / "out"
-        r = replicate("run", video, "--annotations", ann, "--out", out, "--quiet")
-        assert r.returncode == 2, video
-        assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
-        assert not out.exists()
-
-
-def test_too_short_to_model(tmp_path):
-    short = tmp_path / "short"
-    render_sequence("no", short, seed=1, n_frames=24, progress=False)
-    r = replicate("run", short / "video.mp4", "--annotations", short / "annotations", "--out", tmp_path / "o", "--quiet")
-    assert r.returncode == 2 and "at least" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert not (tmp_path / "o").exists()
-
-
-def test_unwritable_output(clip, tmp_path):
-    blocker = tmp_path / "file"
-    blocker.write_text("not a folder")
-    r = replicate("run", clip / "video.mp4", "--annotations", clip / "annotations", "--out", blocker / "out", "--quiet")
-    assert r.returncode == 2 and "cannot write the output folder" in r.stderr
-    r = replicate("generate", tmp_path / "nomodel", "--frames", "10", "--out", tmp_path / "x.npz")
-    assert r.returncode == 2 and "missing" in r.stderr
+    # the trajectory archive holds the AAM that tracked it: it re-encodes the tracked shapes
+    fitter = load_tracked_fitter(traj)
+    with np.load(traj) as z:
+        assert fitter.model.n_params == z["Y"].shape[1] and z["lost"].shape == (317,)
+    # running a piece again replaces its earlier result, whole
+    r = replicate("generate", model, "--frames", "50", "--out", gen)
+    assert r.returncode == 0 and load_trajectory(gen)[0].shape[0] == 50
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["gen.npz", "model.npz", "traj.npz"]
 
 
 @pytest.mark.skipif(not HAS_DLIB, reason="dlib is not installed (pip install -r requirements-dlib.txt)")
@@ -147,7 +95,7 @@ def test_report_builds_html(clip, tmp_path):
     out = tmp_path / "report"
     r = replicate("report", clip / "video.mp4", "--annotations", clip / "annotations", "--out", out,
                   "--seconds", "2", "--quiet")
-    assert r.returncode == 0, r.stderr
+    assert r.returncode == 0 and r.stderr == "", r.stderr          # --quiet: no kernel or ffmpeg noise
     page = (out / "html" / "report.html").read_text()
     assert "Scores" in page and "<video" in page and page.count("<img") >= 4
     assert json.loads((out / "results" / "video.json").read_text())["frames"] == 317   # named after the file
@@ -175,3 +123,28 @@ def test_one_based_names_and_no_frame_zero(clip, tmp_path):
     _, c, _ = track_video(clip / "video.mp4", late)
     assert len(c.c) == len(truth)
     assert landmark_errors(c.shapes, truth).mean() < 0.02          # the first 30 frames tracked backwards
+
+
+def test_losing_the_face_is_reported(clip, tmp_path):
+    """Half the video without the face: the command finishes, says so in one warning line with the
+    frame ranges, and records it."""
+    from replicate.video import VideoReader
+
+    frames = list(VideoReader(clip / "video.mp4"))
+    blank = np.full_like(frames[0], frames[0][0, 0])
+    video = tmp_path / "gone.mp4"
+    write_video(video, frames[:160] + [blank] * (len(frames) - 160), fps=25)
+    ann = tmp_path / "ann"
+    ann.mkdir()
+    for f in sorted((clip / "annotations").glob("*.pts"))[:50]:          # frames 0-147
+        shutil.copy(f, ann / f.name)
+    out = tmp_path / "traj.npz"
+    r = replicate("track", video, "--annotations", ann, "--out", out, "--quiet")
+    assert r.returncode == 0, r.stderr
+    warning = r.stderr.strip().splitlines()
+    assert len(warning) == 1 and warning[0].startswith("replicate: warning: tracking lost the face in 1")
+    assert "of 317 frames" in warning[0] and "160-316" in warning[0]
+    with np.load(out) as z:
+        tracking = json.loads(str(z["__meta__"]))["tracking"]
+        assert z["global_search"][160:].all() and not z["global_search"][:150].any()
+    assert tracking["troubled_ranges"][-1] == [160, 316] and tracking["warning"] == warning[0][len("replicate: warning: "):]

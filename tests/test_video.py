@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from replicate.errors import InputError
 from replicate.video import VideoReader, VideoWriter, concat_videos, video_info, write_video
 
 
@@ -55,5 +56,5 @@ def test_bad_input(tmp_path):
         with pytest.raises(ValueError, match="expected"):
             out.write(np.zeros((10, 10, 3), np.uint8))
         out.write(frames(1)[0])
-    with pytest.raises(IndexError, match="past the end"):
+    with pytest.raises(InputError, match="past the end"):
         VideoReader(tmp_path / "w.mp4").read([0, 5])

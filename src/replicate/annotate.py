@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = ["DlibAnnotator", "annotate_video"]
 
 
@@ -64,7 +66,9 @@ def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progre
     """Mark an evenly spread subset of a video's frames with dlib and write them as ``.pts`` files.
 
     Frame 0 is always among them (the tracker starts from it). The files are written into a
-    temporary folder that replaces ``out_dir`` only when every frame is done.
+    temporary folder that replaces ``out_dir`` only when every frame is done
+    (:func:`replicate.outputs.output_folder`; check ``out_dir`` with
+    :func:`replicate.outputs.prepare_output` first).
 
     Parameters
     ----------
@@ -72,7 +76,7 @@ def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progre
     out_dir : str or Path
         Folder of ``NNNNNN.pts`` files to create.
     count : int
-        Frames to annotate (fewer for short videos: at most a third of them).
+        Frames to annotate, at least 2 (fewer for short videos: at most a third of them).
     max_tries : int
         Frames without a face after which the video is declared faceless.
     progress : bool
@@ -87,45 +91,33 @@ def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progre
     ValueError
         If no face is found in frame 0 or in any of the first ``max_tries`` frames tried.
     """
-    import os
-    import shutil
-    import tempfile
-    from pathlib import Path
-
     from tqdm import tqdm
 
     from .landmarks import write_pts
+    from .outputs import output_folder
     from .video import VideoReader
 
+    if count < 2:
+        raise InputError(f"count={count}: annotate at least 2 frames (an appearance model needs 2)")
     reader = VideoReader(video)
     n = len(reader)
-    wanted = np.unique(np.round(np.linspace(0, n - 1, max(1, min(count, n // 3)))).astype(int))
+    wanted = np.unique(np.round(np.linspace(0, n - 1, max(2, min(count, n // 3)))).astype(int))
     annotate = DlibAnnotator()
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
     found, tried = [], 0
-    try:
+    with output_folder(out_dir, "annotate") as tmp:
         frames = reader.read(wanted)
         for i, frame in zip(tqdm(wanted, desc="annotating", unit="frame", disable=not progress), frames):
             points = annotate(frame)
             tried += 1
             if points is None:
                 if not found and tried >= max_tries:
-                    raise ValueError(f"{video}: no face found in any of the {tried} frames tried")
+                    raise InputError(f"{video}: no face found in any of the {tried} frames tried")
                 continue
             if i != 0 and not found:
-                raise ValueError(f"{video}: dlib finds no face in frame 0, where tracking starts, but "
+                raise InputError(f"{video}: dlib finds no face in frame 0, where tracking starts, but "
                                  f"finds one in frame {i}; trim the video to start on a visible face")
             write_pts(tmp / f"{i:06d}.pts", points)
             found.append(i)
         if not found:
-            raise ValueError(f"{video}: no face found in any of the {tried} frames tried")
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        os.chmod(tmp, 0o755)
-        os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+            raise InputError(f"{video}: no face found in any of the {tried} frames tried")
     return np.array(found)

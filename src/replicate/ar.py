@@ -12,7 +12,8 @@ import os
 import numpy as np
 import scipy.linalg
 
-from replicate.io import load_model, save_model
+from .errors import InputError
+from .io import read_model, save_model
 
 __all__ = ["AR2Process", "fit_ar2"]
 
@@ -23,14 +24,14 @@ def _as_trajectory(Y, name: str, min_frames: int) -> np.ndarray:
     """``Y`` as a finite float ``(n_frames, d)`` array with ``d >= 1`` and at least ``min_frames`` rows."""
     Y = np.asarray(Y, dtype=float)
     if Y.ndim != 2:
-        raise ValueError(f"{name} must be a 2-D (n_frames, d) array, got shape {Y.shape}; "
+        raise InputError(f"{name} must be a 2-D (n_frames, d) array, got shape {Y.shape}; "
                          f"reshape a single dimension with {name}[:, None]")
     if Y.shape[1] < 1:
-        raise ValueError(f"{name} has d=0 dimensions; it needs at least 1 column")
+        raise InputError(f"{name} has d=0 dimensions; it needs at least 1 column")
     if len(Y) < min_frames:
-        raise ValueError(f"{name} has {len(Y)} frames; at least {min_frames} are needed")
+        raise InputError(f"{name} has {len(Y)} frames; at least {min_frames} are needed")
     if not np.isfinite(Y).all():
-        raise ValueError(f"{name} contains NaN or infinity; drop or interpolate those frames first")
+        raise InputError(f"{name} contains NaN or infinity; drop or interpolate those frames first")
     return Y
 
 
@@ -40,12 +41,12 @@ def _sequence_lengths(lengths, n_frames: int, name: str, min_length: int = 1) ->
         return np.array([n_frames])
     arr = np.asarray(lengths)
     if arr.ndim != 1 or len(arr) == 0 or not np.issubdtype(arr.dtype, np.integer):
-        raise ValueError(f"{name} must be a non-empty 1-D sequence of integers, got {lengths!r}")
+        raise InputError(f"{name} must be a non-empty 1-D sequence of integers, got {lengths!r}")
     if (arr < min_length).any():
-        raise ValueError(f"{name} has sequences shorter than {min_length} frames "
+        raise InputError(f"{name} has sequences shorter than {min_length} frames "
                          f"(shortest: {arr.min()}); drop or merge them")
     if arr.sum() != n_frames:
-        raise ValueError(f"{name} sums to {arr.sum()} but the data have {n_frames} frames; "
+        raise InputError(f"{name} sums to {arr.sum()} but the data have {n_frames} frames; "
                          f"the lengths of the concatenated sequences must add up to the frame count")
     return arr
 
@@ -89,7 +90,7 @@ class AR2Process:
                  n_transitions: int | None = None):
         mean = np.asarray(mean, dtype=float)
         if mean.ndim != 1 or len(mean) == 0:
-            raise ValueError(f"mean must be a non-empty (d,) vector, got shape {mean.shape}")
+            raise InputError(f"mean must be a non-empty (d,) vector, got shape {mean.shape}")
         d = len(mean)
         mats = {"A1": A1, "A2": A2, "B0": B0}
         if residual_cov is not None:
@@ -97,11 +98,11 @@ class AR2Process:
         for key, value in mats.items():
             value = np.asarray(value, dtype=float)
             if value.shape != (d, d):
-                raise ValueError(f"{key} must have shape ({d}, {d}) to match mean, got {value.shape}")
+                raise InputError(f"{key} must have shape ({d}, {d}) to match mean, got {value.shape}")
             mats[key] = value
         for key, value in {"mean": mean, **mats}.items():
             if not np.isfinite(value).all():
-                raise ValueError(f"{key} contains NaN or infinity")
+                raise InputError(f"{key} contains NaN or infinity")
         self.mean, self.A1, self.A2, self.B0 = mean, mats["A1"], mats["A2"], mats["B0"]
         self.residual_cov = mats.get("residual_cov")
         # plain ints, so that save() can write them to JSON
@@ -150,14 +151,14 @@ class AR2Process:
         Bettinger & Cootes (FG 2004), section 4, equation 3 and Figure 5.
         """
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-            raise ValueError(f"n={n!r}: simulate needs an integer of at least 2 frames "
+            raise InputError(f"n={n!r}: simulate needs an integer of at least 2 frames "
                              f"(the two initial frames are part of the output)")
         d = self.dim
         if initial is None:
             initial = np.tile(self.mean, (2, 1))
         initial = np.asarray(initial, dtype=float)
         if initial.shape != (2, d) or not np.isfinite(initial).all():
-            raise ValueError(f"initial must be a finite (2, {d}) array of the first two frames, "
+            raise InputError(f"initial must be a finite (2, {d}) array of the first two frames, "
                              f"got shape {initial.shape}")
         rng = np.random.default_rng(rng)
         x = np.empty((n, d))
@@ -182,7 +183,7 @@ class AR2Process:
             If the process is unstable, so no stationary distribution exists.
         """
         if not self.is_stable():
-            raise ValueError(f"the process is unstable (spectral radius {self.spectral_radius():.4g} "
+            raise InputError(f"the process is unstable (spectral radius {self.spectral_radius():.4g} "
                              f">= 1); it has no stationary covariance")
         d = self.dim
         Q = np.zeros((2 * d, 2 * d))
@@ -190,20 +191,19 @@ class AR2Process:
         P = scipy.linalg.solve_discrete_lyapunov(self.companion(), Q)
         return (P[:d, :d] + P[:d, :d].T) / 2
 
-    def save(self, path: str | os.PathLike) -> None:
-        """Save as ``path.npz`` + ``path.json`` (see :func:`replicate.io.save_model`)."""
+    def save(self, path: str | os.PathLike):
+        """Save as one ``path.npz`` archive (see :func:`replicate.io.save_model`); returns its path."""
         arrays = {"mean": self.mean, "A1": self.A1, "A2": self.A2, "B0": self.B0}
         if self.residual_cov is not None:
             arrays["residual_cov"] = self.residual_cov
-        save_model(path, _KIND, arrays, {"n_frames": self.n_frames, "n_transitions": self.n_transitions})
+        return save_model(path, _KIND, arrays, {"n_frames": self.n_frames, "n_transitions": self.n_transitions})
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "AR2Process":
         """Load a process written by :meth:`save`."""
-        arrays, meta = load_model(path, _KIND)
-        return cls(arrays["mean"], arrays["A1"], arrays["A2"], arrays["B0"],
-                   residual_cov=arrays.get("residual_cov"), n_frames=meta.get("n_frames"),
-                   n_transitions=meta.get("n_transitions"))
+        return read_model(path, _KIND, lambda arrays, meta: cls(
+            arrays["mean"], arrays["A1"], arrays["A2"], arrays["B0"], residual_cov=arrays.get("residual_cov"),
+            n_frames=meta.get("n_frames"), n_transitions=meta.get("n_transitions")))
 
     def __repr__(self) -> str:
         return f"AR2Process(d={self.dim}, spectral_radius={self.spectral_radius():.4f})"
@@ -250,13 +250,13 @@ def fit_ar2(Y, lengths=None) -> AR2Process:
     lengths = _sequence_lengths(lengths, n, "lengths", min_length=3)
     k = np.flatnonzero(_position_in_sequence(lengths) >= 2)
     if len(k) < 2 * d + 1:
-        raise ValueError(f"Y has {n} frames in {len(lengths)} sequence(s), i.e. {len(k)} transitions; "
+        raise InputError(f"Y has {n} frames in {len(lengths)} sequence(s), i.e. {len(k)} transitions; "
                          f"an AR(2) fit in d={d} dimensions needs at least 2*d + 1 = {2 * d + 1} "
                          f"transitions (2*d + 3 = {2 * d + 3} frames in one sequence); "
                          f"use a longer trajectory or fewer dimensions")
     constant = np.flatnonzero(np.ptp(Y, axis=0) == 0)
     if len(constant):
-        raise ValueError(f"Y is constant in dimension(s) {constant.tolist()}, which makes the AR(2) "
+        raise InputError(f"Y is constant in dimension(s) {constant.tolist()}, which makes the AR(2) "
                          f"moment matrix singular; drop those columns")
     mean = Y.mean(axis=0)
     x = Y - mean
@@ -265,7 +265,7 @@ def fit_ar2(Y, lengths=None) -> AR2Process:
     scale = np.sqrt(np.diag(G))
     # judge singularity on the correlation-scaled matrix so the check is unit-free
     if np.linalg.eigvalsh(G / np.outer(scale, scale))[0] < 1e-10:
-        raise ValueError("the AR(2) moment matrix of Y is singular: some dimensions (or their lags) "
+        raise InputError("the AR(2) moment matrix of Y is singular: some dimensions (or their lags) "
                          "are collinear; reduce Y to independent dimensions, e.g. with PCA")
     coef = scipy.linalg.solve(G, Z.T @ target, assume_a="pos").T   # (d, 2d) = [A2 A1]
     resid = target - Z @ coef.T

@@ -4,77 +4,45 @@
     replicate report VIDEO (--annotations DIR | --auto-annotate N) --out DIR
     replicate annotate VIDEO --out DIR [--count N]
     replicate track VIDEO --annotations DIR --out TRAJECTORY.npz
-    replicate fit TRAJECTORY.npz --out MODEL
-    replicate generate MODEL --frames N --out GENERATED.npz
+    replicate fit TRAJECTORY.npz --out MODEL.npz
+    replicate generate MODEL.npz --frames N --out GENERATED.npz
     replicate compare REFERENCE.npz GENERATED.npz
 
-Every output is written under a temporary name and moved into place at the end, so an
-interrupted or failed run leaves nothing half-written. A bad input ends with one line on
-standard error and exit status 2.
+Outputs never touch what they should not: ``--out`` is refused when it is empty, the current
+folder or a parent of it, an input or inside or around one, or an existing file or folder that
+is not an earlier result of the same command. Every output is built under a temporary name and
+swapped in whole at the end (:mod:`replicate.outputs`), so an interrupted or failed run
+(SIGINT, SIGTERM or SIGHUP; exit status 128 + the signal) leaves the earlier result as it was.
+A bad input or setting ends with one line on standard error, naming the file or flag, and exit
+status 2; anything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import re
 import shutil
 import sys
-import tempfile
 import time
-from contextlib import contextmanager
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from .io import write_npz_atomic
+from .errors import InputError
+from .outputs import Interrupted, output_folder, prepare_output, raise_on_signals
 
 __all__ = ["main"]
+
+#: Library parameter names and the flags that set them, for messages.
+_FLAGS = {"n_groups": "--groups", "index_base": "--index-base"}
 
 
 class CLIError(Exception):
     """A problem to report in one line."""
-
-
-@contextmanager
-def _output_folder(out: Path):
-    """A temporary folder beside ``out`` that replaces it on success and vanishes on failure."""
-    out = Path(out)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    except OSError as err:
-        raise CLIError(f"cannot write the output folder {out}: {err.strerror or err}") from None
-    try:
-        yield tmp
-        if out.exists():
-            shutil.rmtree(out) if out.is_dir() else out.unlink()
-        os.chmod(tmp, 0o755)
-        os.replace(tmp, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-def _check_output_file(path: Path) -> Path:
-    """``path`` if its folder exists and is writable, else a one-line error."""
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise CLIError(f"cannot write {path}: the folder {path.parent} does not exist")
-    if not os.access(path.parent, os.W_OK):
-        raise CLIError(f"cannot write {path}: {path.parent} is not writable")
-    return path
-
-
-def _annotations(args, work: Path) -> Path:
-    """The annotation folder: given, or made by dlib into the work folder."""
-    if args.annotations:
-        return Path(args.annotations)
-    from .annotate import annotate_video
-
-    folder = work / "annotations"
-    frames = annotate_video(args.video, folder, count=args.auto_annotate, progress=not args.quiet)
-    _log(args, f"dlib annotated {len(frames)} frames")
-    return folder
 
 
 def _log(args, text: str) -> None:
@@ -82,30 +50,83 @@ def _log(args, text: str) -> None:
         print(f"replicate: {text}", file=sys.stderr)
 
 
-def _load_trajectory(path) -> tuple[np.ndarray, float]:
+def _warn(text: str | None) -> None:
+    if text:
+        print(f"replicate: warning: {text}", file=sys.stderr)
+
+
+def _npz(path) -> Path:
     path = Path(path)
-    if not path.is_file():
-        raise CLIError(f"{path}: no such file")
+    return path if path.suffix == ".npz" or not str(path).strip() else path.with_name(path.name + ".npz")
+
+
+def _existing(path) -> Path:
+    """``path``, or ``path.npz`` where only that exists (the model arguments may omit it)."""
+    path = Path(path)
+    return path if path.exists() or not _npz(path).exists() else _npz(path)
+
+
+def _inputs(args) -> list[Path]:
+    return [Path(p) for p in (getattr(args, "video", None), getattr(args, "annotations", None)) if p]
+
+
+def _check_video(args) -> int:
+    """The video's frame count, once it is known to open and to be long enough to model."""
+    from .pipeline import min_frames
+    from .video import VideoReader
+
+    n = len(VideoReader(args.video))
+    need = min_frames(args.groups) if hasattr(args, "groups") else 2
+    if n < need:
+        raise CLIError(f"{args.video}: {n} frame{'s' * (n != 1)}; modelling a video needs at least {need} "
+                       f"(3 x --groups + 1, with --groups {args.groups}): use a longer video or lower --groups"
+                       if hasattr(args, "groups") else f"{args.video}: {n} frame; tracking needs at least 2")
+    return n
+
+
+def _annotations(args, work: Path) -> Path:
+    """The annotation folder: given, or made by dlib into the work folder."""
+    if args.annotations:
+        return Path(args.annotations)
+    folder = work / "annotations"
+    frames = _annotate(args.video, folder, args.auto_annotate, args.quiet)
+    _log(args, f"dlib annotated {len(frames)} frames")
+    return folder
+
+
+def _annotate(video, folder: Path, count: int, quiet: bool) -> np.ndarray:
     try:
-        with np.load(path, allow_pickle=False) as z:
-            return z["Y"], float(z["fps"])
-    except (KeyError, ValueError, OSError) as err:
-        raise CLIError(f"{path}: not a trajectory file written by `replicate track` ({err})") from None
+        from .annotate import DlibAnnotator, annotate_video
+
+        DlibAnnotator()
+    except ImportError as err:
+        raise CLIError(str(err)) from None
+    return annotate_video(video, folder, count=count, progress=not quiet)
+
+
+def _track(args, annotations):
+    from . import pipeline
+
+    fitter, tracked, fps = pipeline.track_video(args.video, annotations, progress=not args.quiet,
+                                                index_base=args.index_base)
+    report = pipeline.tracking_report(tracked)
+    _warn(report["warning"])
+    return fitter, tracked, fps, report
 
 
 # --- subcommands ------------------------------------------------------------------------------------
 
 def cmd_run(args) -> None:
     from . import pipeline
+    from .io import write_npz_atomic
 
-    out = Path(args.out)
-    with _output_folder(out) as work:
+    _check_video(args)
+    out = prepare_output(args.out, "run", _inputs(args))
+    with output_folder(out, "run") as work:
         t0 = time.perf_counter()
-        annotations = _annotations(args, work)
-        fitter, tracked, fps = pipeline.track_video(args.video, annotations, progress=not args.quiet,
-                                                    index_base=args.index_base)
+        fitter, tracked, fps, report = _track(args, _annotations(args, work))
         Y = tracked.c
-        _log(args, f"tracked {len(Y)} frames ({int(tracked.global_search.sum())} global searches)")
+        _log(args, f"tracked {len(Y)} frames ({report['global_searches']} global searches)")
         models = pipeline.fit_models(Y, fps, n_groups=args.groups)
         gen = pipeline.generate(models, Y, len(Y), args.seed)
         scores = {m: pipeline.score(Y, gen[m]) for m in pipeline.MODELS}
@@ -113,7 +134,7 @@ def cmd_run(args) -> None:
                  for m, s in scores.items()}
         for k in ("position", "speed"):
             table["ours"][k]["p_vs_ar2"] = pipeline.significance(scores["ours"][k], scores["ar2"][k])
-        n_render = min(len(Y), int(args.seconds * fps))
+        n_render = min(len(Y), max(1, round(args.seconds * fps)))
         size = _video_size(args.video)
         for m in ("ours", "ours_no_residuals", "ar2"):
             pipeline.render_trajectory(fitter, gen[m][:n_render], tracked.T.mean(axis=0), size,
@@ -124,7 +145,7 @@ def cmd_run(args) -> None:
         models["ar2"].save(work / "ar2")
         pipeline.write_results(work / "results.json", {
             "video": str(args.video), "frames": len(Y), "fps": fps, "d": Y.shape[1],
-            "global_searches": int(tracked.global_search.sum()), "scores": table,
+            "global_searches": report["global_searches"], "tracking": report, "scores": table,
             "seconds": time.perf_counter() - t0})
     for m in ("ours", "ar2"):
         s = table[m]
@@ -141,6 +162,8 @@ def _video_size(video) -> tuple[int, int]:
 
 
 def cmd_report(args) -> None:
+    import subprocess
+
     import papermill as pm
 
     root = Path(__file__).resolve().parents[2]
@@ -148,8 +171,9 @@ def cmd_report(args) -> None:
     if not template.is_file():
         raise CLIError(f"the report template {template} is missing: `replicate report` runs from a "
                        "checkout of the project (use `replicate run` otherwise)")
-    out = Path(args.out)
-    with _output_folder(out) as work:
+    _check_video(args)
+    out = prepare_output(args.out, "report", _inputs(args))
+    with output_folder(out, "report") as work:
         annotations = _annotations(args, work)
         src = work / "src"
         (src / "_static").mkdir(parents=True)
@@ -161,17 +185,19 @@ def cmd_report(args) -> None:
                       results_dir=str(work / "results"), static_dir=str(src / "_static"))
         _log(args, f"running {template.name} with papermill")
         try:
+            # the kernel's own log (e.g. its note on unencrypted local TCP) is not the user's concern
             pm.execute_notebook(str(template), str(src / "report.ipynb"), parameters=params, cwd=str(src),
-                                kernel_name="python3", progress_bar=not args.quiet)
+                                kernel_name="python3", progress_bar=not args.quiet,
+                                extra_arguments=["--IPKernelApp.log_level=CRITICAL"])
         except pm.PapermillExecutionError as err:
             raise CLIError(f"the report notebook failed: {err.ename}: {err.evalue}") from None
+        results = json.loads((work / "results" / f"{name}.json").read_text())
+        _warn(results["tracking"]["warning"])
         (src / "_config.yml").write_text(
             f'title: "Behaviour of {name}"\nexecute:\n  execute_notebooks: "off"\n'
             'sphinx:\n  config:\n    nb_render_markdown_format: myst\n'
             'exclude_patterns: ["_build", "results"]\n')
         (src / "_toc.yml").write_text("format: jb-book\nroot: report\n")
-        import subprocess
-
         exe = Path(sys.executable).parent / "jupyter-book"
         done = subprocess.run([str(exe) if exe.exists() else "jupyter-book", "build", str(src), "--path-output",
                                str(work), "--builder", "html", "--quiet"], capture_output=True, text=True)
@@ -183,53 +209,65 @@ def cmd_report(args) -> None:
 
 
 def cmd_annotate(args) -> None:
-    from .annotate import annotate_video
-
-    frames = annotate_video(args.video, Path(args.out), count=args.count, progress=not args.quiet)
-    print(f"annotated {len(frames)} frames into {args.out}")
+    _check_video(args)
+    out = prepare_output(args.out, "annotate", [args.video])
+    frames = _annotate(args.video, out, args.count, args.quiet)
+    print(f"annotated {len(frames)} frames into {out}")
 
 
 def cmd_track(args) -> None:
     from . import pipeline
 
-    out = _check_output_file(Path(args.out))
-    fitter, tracked, fps = pipeline.track_video(args.video, args.annotations, progress=not args.quiet,
-                                                index_base=args.index_base)
-    write_npz_atomic(out, dict(Y=tracked.c, fps=fps, T=tracked.T, shapes=tracked.shapes, errors=tracked.errors,
-              global_search=tracked.global_search))
-    fitter.save(out.with_name(out.stem + "-aam"))
+    _check_video(args)
+    out = prepare_output(_npz(args.out), "track", _inputs(args), kind="file", archive="TrackedTrajectory")
+    fitter, tracked, fps, report = _track(args, args.annotations)
+    aam_arrays, aam_meta = fitter.to_arrays()
+    pipeline.save_trajectory(
+        out, "TrackedTrajectory", tracked.c, fps,
+        arrays=dict(T=tracked.T, shapes=tracked.shapes, errors=tracked.errors, global_search=tracked.global_search,
+                    lost=tracked.lost, **{f"aam.{k}": v for k, v in aam_arrays.items()}),
+        meta={"video": str(args.video), "tracking": report, "aam": aam_meta})
     print(f"{len(tracked.c)} frames, {tracked.c.shape[1]} parameters, "
-          f"{int(tracked.global_search.sum())} global searches: {out}")
+          f"{report['global_searches']} global searches: {out} (trajectory and AAM)")
 
 
 def cmd_fit(args) -> None:
     from .behaviour import BehaviourModel
+    from .pipeline import load_trajectory, min_frames
 
-    Y, fps = _load_trajectory(args.trajectory)
-    out = _check_output_file(Path(args.out))
+    Y, fps = load_trajectory(_existing(args.trajectory))
+    need = min_frames(args.groups, Y.shape[1])
+    if len(Y) < need:
+        raise CLIError(f"{args.trajectory}: {len(Y)} frames; modelling {Y.shape[1]} parameters with --groups "
+                       f"{args.groups} needs at least {need}: lower --groups or track a longer video")
+    out = prepare_output(_npz(args.out), "fit", [_existing(args.trajectory)], kind="file", archive="BehaviourModel")
     model = BehaviourModel(n_groups=args.groups).fit(Y, fps)
     model.save(out)
-    print(f"{len(model.pieces_)} sub-trajectories in {args.groups} groups: {out}.npz, {out}.json")
+    print(f"{len(model.pieces_)} sub-trajectories in {args.groups} groups: {out}")
 
 
 def cmd_generate(args) -> None:
     from .behaviour import BehaviourModel
+    from .pipeline import save_trajectory
 
-    try:
-        model = BehaviourModel.load(args.model)
-    except (FileNotFoundError, ValueError) as err:
-        raise CLIError(str(err)) from None
-    out = _check_output_file(Path(args.out))
+    model = BehaviourModel.load(_existing(args.model))
+    out = prepare_output(_npz(args.out), "generate", [_existing(args.model)], kind="file",
+                         archive="GeneratedTrajectory")
     Y, labels = model.sample(args.frames, rng=args.seed, residuals=not args.no_residuals)
-    write_npz_atomic(out, dict(Y=Y, labels=labels, fps=model.fps_))
+    save_trajectory(out, "GeneratedTrajectory", Y, model.fps_, arrays={"labels": labels},
+                    meta={"model": str(args.model), "seed": args.seed, "residuals": not args.no_residuals})
     print(f"{args.frames} frames: {out}")
 
 
 def cmd_compare(args) -> None:
     from .compare import compare
+    from .pipeline import load_trajectory
 
-    ref, _ = _load_trajectory(args.reference)
-    gen, _ = _load_trajectory(args.generated)
+    ref, _ = load_trajectory(_existing(args.reference))
+    gen, _ = load_trajectory(_existing(args.generated))
+    if ref.shape[1] != gen.shape[1]:
+        raise CLIError(f"{args.reference} has {ref.shape[1]} parameters per frame but {args.generated} has "
+                       f"{gen.shape[1]}: compare trajectories of the same model")
     result = compare(ref, gen, pairs=args.pairs)
     print(json.dumps({k: {"mu": v.mu, "sigma": v.sigma} for k, v in result.items()}) if args.json else
           "\n".join(f"{k:8s} {v}" for k, v in result.items()))
@@ -237,71 +275,119 @@ def cmd_compare(args) -> None:
 
 # --- parsing ------------------------------------------------------------------------------------------
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its complaints in one line (``--help`` still prints the usage)."""
+
+    def error(self, message):
+        command = self.prog.removeprefix("replicate").strip()
+        print(f"replicate: error: {command + ': ' if command else ''}{message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _at_least(low: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value} is below the minimum, {low}")
+        return value
+    parse.__name__ = "whole number"
+    return parse
+
+
+def _duration(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"{text} seconds: give a finite duration above 0")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="replicate", description="The whole replication of Bettinger & Cootes (FG 2004), or its pieces, on your own video.")
+    p = _Parser(prog="replicate", description="The whole replication of Bettinger & Cootes (FG 2004), or its pieces, on your own video.")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def add(name, func, help_):
         s = sub.add_parser(name, help=help_, description=help_)
         s.set_defaults(func=func)
-        s.add_argument("--quiet", action="store_true", help="no progress bars or notes")
+        s.add_argument("--quiet", action="store_true", help="no progress bars or notes (warnings still show)")
         return s
+
+    def index_base(s):
+        s.add_argument("--index-base", type=int, default=0, choices=(0, 1),
+                       help="the number naming the first frame in the .pts file names (0; 1 for 300-VW style)")
 
     def inputs(s):
         s.add_argument("video", help="the video file")
         g = s.add_mutually_exclusive_group(required=True)
         g.add_argument("--annotations", help="folder of .pts files named by frame index")
-        g.add_argument("--auto-annotate", type=int, metavar="N",
-                       help="annotate N evenly spread frames with dlib instead (pip install -r requirements-dlib.txt)")
-        s.add_argument("--out", required=True, help="output folder (replaced at the end, never half-written)")
-        s.add_argument("--index-base", type=int, default=0, choices=(0, 1),
-                       help="the number naming the first frame in the .pts file names (0; 1 for 300-VW style)")
-        s.add_argument("--groups", type=int, default=12, help="K, the number of sub-trajectory groups (12)")
-        s.add_argument("--seed", type=int, default=0, help="generation seed (0)")
-        s.add_argument("--seconds", type=float, default=60.0, help="length of the rendered videos (60)")
+        g.add_argument("--auto-annotate", type=_at_least(2), metavar="N",
+                       help="annotate N (>= 2) evenly spread frames with dlib instead (pip install -r requirements-dlib.txt)")
+        s.add_argument("--out", required=True, help="output folder: new, empty, or an earlier result of this "
+                                                    "command (replaced whole at the end)")
+        index_base(s)
+        s.add_argument("--groups", type=_at_least(1), default=12, help="K, the number of sub-trajectory groups (12)")
+        s.add_argument("--seed", type=_at_least(0), default=0, help="generation seed (>= 0; 0)")
+        s.add_argument("--seconds", type=_duration, default=60.0, help="length of the rendered videos (60)")
 
     inputs(add("run", cmd_run, "track, fit our model and AR(2), generate, score, render"))
     inputs(add("report", cmd_report, "run the book's per-video notebook on VIDEO and build an HTML report"))
     s = add("annotate", cmd_annotate, "mark frames of VIDEO with dlib's 68-point landmarker")
     s.add_argument("video")
-    s.add_argument("--out", required=True, help="folder of .pts files to create")
-    s.add_argument("--count", type=int, default=150, help="frames to annotate (150)")
+    s.add_argument("--out", required=True, help="folder of .pts files to create (new, empty, or an earlier "
+                                                "result of `replicate annotate`)")
+    s.add_argument("--count", type=_at_least(2), default=150, help="frames to annotate (>= 2; 150)")
     s = add("track", cmd_track, "build an AAM from the annotations and track every frame")
     s.add_argument("video")
     s.add_argument("--annotations", required=True, help="folder of .pts files named by frame index")
-    s.add_argument("--out", required=True, help="trajectory .npz to write (the AAM goes beside it)")
-    s.add_argument("--index-base", type=int, default=0, choices=(0, 1),
-                   help="the number naming the first frame in the .pts file names (0; 1 for 300-VW style)")
+    s.add_argument("--out", required=True, help="trajectory archive to write (.npz; it holds the AAM too)")
+    index_base(s)
     s = add("fit", cmd_fit, "fit our behaviour model to a trajectory")
     s.add_argument("trajectory", help="a .npz written by `replicate track`")
-    s.add_argument("--out", required=True, help="model base name (writes .npz and .json)")
-    s.add_argument("--groups", type=int, default=12, help="K, the number of groups (12)")
+    s.add_argument("--out", required=True, help="model archive to write (.npz)")
+    s.add_argument("--groups", type=_at_least(1), default=12, help="K, the number of groups (12)")
     s = add("generate", cmd_generate, "sample a trajectory from a fitted behaviour model")
-    s.add_argument("model", help="base name given to `replicate fit --out`")
-    s.add_argument("--frames", type=int, required=True)
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("model", help="the archive written by `replicate fit`")
+    s.add_argument("--frames", type=_at_least(1), required=True, help="frames to generate (>= 1)")
+    s.add_argument("--seed", type=_at_least(0), default=0, help="generation seed (>= 0; 0)")
     s.add_argument("--no-residuals", action="store_true", help="without the linear residual model")
-    s.add_argument("--out", required=True, help=".npz to write")
+    s.add_argument("--out", required=True, help="trajectory archive to write (.npz)")
     s = add("compare", cmd_compare, "Bhattacharyya overlaps of position and speed histograms")
-    s.add_argument("reference", help=".npz of the reference trajectory (from track)")
-    s.add_argument("generated", help=".npz of the generated trajectory (from generate)")
+    s.add_argument("reference", help="trajectory archive of the reference (from track)")
+    s.add_argument("generated", help="trajectory archive of the generated behaviour (from generate)")
     s.add_argument("--pairs", choices=("upper", "all"), default="upper")
     s.add_argument("--json", action="store_true", help="print JSON")
     return p
 
 
+def _one_line(err: BaseException) -> str:
+    """The message of a bad-input error, in one line, with library parameters named by their flags."""
+    if isinstance(err, OSError) and err.filename and err.strerror:
+        text = f"{err.filename}: {err.strerror}"
+    else:
+        text = " ".join(str(err).split()) or type(err).__name__
+    return re.sub(r"\b(" + "|".join(_FLAGS) + r")\b", lambda m: _FLAGS[m.group(1)], text)
+
+
 def main(argv=None) -> int:
     # ffmpeg inside OpenCV would print its own complaint about a damaged file; ours is enough
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
-    args = _parser().parse_args(argv)
+    raise_on_signals()
     try:
-        args.func(args)
-    except KeyboardInterrupt:
-        print("replicate: interrupted; nothing was written", file=sys.stderr)
-        return 130
-    except (CLIError, ValueError, FileNotFoundError, IndexError, ImportError, OSError) as err:
-        message = " ".join(str(err).split()) or type(err).__name__
-        print(f"replicate: error: {message}", file=sys.stderr)
+        args = _parser().parse_args(argv)
+        with warnings.catch_warnings():
+            # numerical warnings on bad data are followed by our own error; they are noise here
+            warnings.simplefilter("ignore", RuntimeWarning)
+            args.func(args)
+    except Interrupted as sig:
+        print(f"replicate: stopped by {sig}; no partial output was left", file=sys.stderr)
+        return 128 + sig.signum
+    except (CLIError, InputError, OSError) as err:
+        print(f"replicate: error: {_one_line(err)}", file=sys.stderr)
         return 2
     return 0
 

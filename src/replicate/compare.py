@@ -14,6 +14,7 @@ import numpy as np
 import scipy.stats
 
 from replicate.ar import _as_trajectory, _position_in_sequence, _sequence_lengths
+from .errors import InputError
 
 __all__ = ["Overlap", "scott_bin_widths", "bin_edges", "bhattacharyya", "overlap", "speed",
            "compare", "paired_test"]
@@ -47,7 +48,7 @@ def scott_bin_widths(reference) -> np.ndarray:
     X = _as_trajectory(reference, "reference", min_frames=2)
     constant = np.flatnonzero(np.ptp(X, axis=0) == 0)
     if len(constant):
-        raise ValueError(f"reference is constant in dimension(s) {constant.tolist()}, so Scott's "
+        raise InputError(f"reference is constant in dimension(s) {constant.tolist()}, so Scott's "
                          f"bin width is 0; drop those columns")
     return 3.5 * X.std(axis=0, ddof=1) * len(X) ** (-1 / 3)
 
@@ -102,12 +103,12 @@ def bhattacharyya(p, q) -> float:
     """
     p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
     if p.shape != q.shape:
-        raise ValueError(f"p and q must have the same shape, got {p.shape} and {q.shape}")
+        raise InputError(f"p and q must have the same shape, got {p.shape} and {q.shape}")
     for name, h in (("p", p), ("q", q)):
         if not np.isfinite(h).all() or (h < 0).any():
-            raise ValueError(f"{name} must be finite and non-negative")
+            raise InputError(f"{name} must be finite and non-negative")
         if abs(h.sum() - 1) > 1e-6:
-            raise ValueError(f"{name} sums to {h.sum():.6g}, not 1; normalise it with {name} / {name}.sum()")
+            raise InputError(f"{name} sums to {h.sum():.6g}, not 1; normalise it with {name} / {name}.sum()")
     return min(float(np.sqrt(p * q).sum()), 1.0)   # Cauchy-Schwarz bound, up to round-off
 
 
@@ -143,7 +144,7 @@ class Overlap:
         per_pair = np.array(per_pair, dtype=float)
         pairs = np.array(pairs, dtype=int).reshape(-1, 2)
         if len(per_pair) == 0 or per_pair.shape != (len(pairs),):
-            raise ValueError(f"per_pair must be a non-empty (n_pairs,) vector matching pairs "
+            raise InputError(f"per_pair must be a non-empty (n_pairs,) vector matching pairs "
                              f"{pairs.shape}, got shape {per_pair.shape}")
         n = len(per_pair)
         sigma = float(per_pair.std(ddof=1) / np.sqrt(n)) if n > 1 else 0.0
@@ -158,12 +159,12 @@ class Overlap:
 def _pair_indices(d: int, pairs: str) -> tuple[np.ndarray, np.ndarray]:
     if pairs == "upper":
         if d < 2:
-            raise ValueError(f"pairs='upper' needs d >= 2 dimensions, got d={d}; "
+            raise InputError(f"pairs='upper' needs d >= 2 dimensions, got d={d}; "
                              f"use pairs='all' for the 1-D overlap")
         return np.triu_indices(d, k=1)
     if pairs == "all":
         return np.divmod(np.arange(d * d), d)
-    raise ValueError(f"pairs={pairs!r}: use 'upper' (i < j, the FG paper) or 'all' "
+    raise InputError(f"pairs={pairs!r}: use 'upper' (i < j, the FG paper) or 'all' "
                      f"(every ordered pair with the diagonal, the thesis)")
 
 
@@ -180,7 +181,7 @@ def _codes(X: np.ndarray, edges: list[np.ndarray]) -> np.ndarray:
 def _overlap(R: np.ndarray, G: np.ndarray, pairs: str) -> Overlap:
     d = R.shape[1]
     if G.shape[1] != d:
-        raise ValueError(f"generated has d={G.shape[1]} dimensions but reference has d={d}; "
+        raise InputError(f"generated has d={G.shape[1]} dimensions but reference has d={d}; "
                          f"both must describe the same parameters")
     I, J = _pair_indices(d, pairs)
     edges = bin_edges(R)
@@ -325,7 +326,7 @@ def paired_test(a: Overlap, b: Overlap) -> tuple[float, float]:
     Bettinger & Cootes (FG 2004), section 5.2, Table 1; Wilcoxon (1945).
     """
     if a.pairs.shape != b.pairs.shape or not np.array_equal(a.pairs, b.pairs):
-        raise ValueError("a and b must score the same dimension pairs (same d and the same 'pairs' option)")
+        raise InputError("a and b must score the same dimension pairs (same d and the same 'pairs' option)")
     if np.array_equal(a.per_pair, b.per_pair):
         return 0.0, 1.0
     result = scipy.stats.wilcoxon(a.per_pair, b.per_pair, alternative="greater")

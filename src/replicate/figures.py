@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from .video import VideoReader
+from .errors import InputError
 
 __all__ = ["frame_strip", "frames_every", "frames_every_indices", "draw_landmarks", "video_html",
            "mode_gallery", "fit_before_after", "errors_over_time", "trajectory_3d", "basin_plot",
@@ -46,7 +47,7 @@ def frames_every_indices(n_frames: int, fps: float, seconds: float = 4.0) -> np.
         Ascending indices in ``[0, n_frames)``; frame 0 first (empty if ``n_frames`` is 0).
     """
     if not seconds > 0 or not fps > 0:
-        raise ValueError(f"seconds={seconds!r}, fps={fps!r}: the time between frames and the frame "
+        raise InputError(f"seconds={seconds!r}, fps={fps!r}: the time between frames and the frame "
                          "rate must be positive")
     step = seconds * fps
     indices = np.round(np.arange(int(np.ceil(n_frames / step)) + 1) * step).astype(int)
@@ -82,7 +83,7 @@ def frames_every(reader_or_path, seconds: float = 4.0, max_frames: int | None = 
         If ``seconds`` or ``max_frames`` is not positive.
     """
     if max_frames is not None and max_frames < 1:
-        raise ValueError(f"max_frames={max_frames!r}: must be at least 1, or None for all frames")
+        raise InputError(f"max_frames={max_frames!r}: must be at least 1, or None for all frames")
     reader = reader_or_path if isinstance(reader_or_path, VideoReader) else VideoReader(reader_or_path)
     indices = frames_every_indices(len(reader), reader.fps, seconds)
     if max_frames is not None:
@@ -127,9 +128,9 @@ def frame_strip(frames, times: Sequence[float] | None = None, ncols: int | None 
     frames = [np.asarray(f) for f in frames]
     n = len(frames)
     if n == 0:
-        raise ValueError("frame_strip: no frames to show")
+        raise InputError("frame_strip: no frames to show")
     if times is not None and len(times) != n:
-        raise ValueError(f"frame_strip: {len(times)} times for {n} frames")
+        raise InputError(f"frame_strip: {len(times)} times for {n} frames")
     ncols = min(n, 6) if ncols is None else max(1, min(int(ncols), n))
     nrows = -(-n // ncols)
     h, w = frames[0].shape[:2]
@@ -178,7 +179,7 @@ def draw_landmarks(frame: np.ndarray, points: np.ndarray, color=(0, 255, 0), rad
     """
     points = np.asarray(points, dtype=float)
     if points.ndim != 2 or points.shape[1] != 2:
-        raise ValueError(f"draw_landmarks: points of shape {points.shape}, expected (n_points, 2) in (x, y)")
+        raise InputError(f"draw_landmarks: points of shape {points.shape}, expected (n_points, 2) in (x, y)")
     out = np.ascontiguousarray(frame, dtype=np.uint8).copy()
     shift = 4
     for x, y in points[np.isfinite(points).all(axis=1)]:
@@ -278,7 +279,7 @@ def markdown_table(rows, header) -> str:
     for k, row in enumerate(rows):
         row = list(row)
         if len(row) != len(header):
-            raise ValueError(f"markdown_table: row {k} has {len(row)} cells for {len(header)} columns")
+            raise InputError(f"markdown_table: row {k} has {len(row)} cells for {len(header)} columns")
         out.append(line(row))
     return "\n".join(out)
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .io import write_text_atomic
+from .errors import InputError
 
 __all__ = ["read_pts", "write_pts", "annotation_files", "read_annotation_folder",
            "IBUG68_MIRROR", "IBUG68_GROUPS", "inter_ocular"]
@@ -81,9 +82,9 @@ def write_pts(path: str | os.PathLike, points: np.ndarray) -> None:
     """
     points = np.asarray(points, dtype=float)
     if points.ndim != 2 or points.shape[1] != 2:
-        raise ValueError(f"{path}: points of shape {points.shape}, expected (n_points, 2)")
+        raise InputError(f"{path}: points of shape {points.shape}, expected (n_points, 2)")
     if not np.isfinite(points).all():
-        raise ValueError(f"{path}: points contain NaN or infinity")
+        raise InputError(f"{path}: points contain NaN or infinity")
     body = "\n".join(f"{x:.3f} {y:.3f}" for x, y in points)
     write_text_atomic(path, f"version: 1\nn_points: {len(points)}\n{{\n{body}\n}}\n")
 
@@ -108,13 +109,21 @@ def read_pts(path: str | os.PathLike) -> np.ndarray:
         not finite.
     """
     path = Path(path)
-    text = path.read_text()
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise InputError(f"{path}: not a text .pts file (byte {err.start} is not UTF-8)") from None
     header = re.search(r"n_points\s*:\s*(\d+)", text)
-    if "{" in text:
-        text = text[text.index("{") + 1: text.rindex("}") if "}" in text else len(text)]
+    braced = "{" in text
+    inside = not braced
     rows = []
-    for lineno, line in enumerate(text.splitlines(), 1):
+    for lineno, line in enumerate(text.splitlines(), 1):      # numbered as in the file
         line = line.strip()
+        if braced and not inside:
+            inside = line.startswith("{")
+            line = line[1:].strip() if inside else ""
+        if line.startswith("}"):
+            break
         if not line or re.match(r"(version|n_points)\s*:", line):
             continue
         parts = line.replace(",", " ").split()
@@ -123,15 +132,15 @@ def read_pts(path: str | os.PathLike) -> np.ndarray:
                 raise ValueError
             rows.append((float(parts[0]), float(parts[1])))
         except ValueError:
-            raise ValueError(f"{path}: line {lineno!r} is not 'x y': {line[:60]!r}") from None
+            raise InputError(f"{path}: line {lineno} is not 'x y': {line[:60]!r}") from None
     points = np.array(rows, dtype=float).reshape(-1, 2)
     if header and int(header.group(1)) != len(points):
-        raise ValueError(f"{path}: header says n_points: {header.group(1)} but {len(points)} "
+        raise InputError(f"{path}: header says n_points: {header.group(1)} but {len(points)} "
                          "points follow; fix the header or the point list")
     if len(points) == 0:
-        raise ValueError(f"{path}: no points")
+        raise InputError(f"{path}: no points")
     if not np.isfinite(points).all():
-        raise ValueError(f"{path}: coordinates contain NaN or infinity; re-annotate those points")
+        raise InputError(f"{path}: coordinates contain NaN or infinity; re-annotate those points")
     return points
 
 
@@ -154,18 +163,22 @@ def annotation_files(folder: str | os.PathLike, index_base: int = 0) -> dict[int
         raise FileNotFoundError(f"{folder}: no such annotation folder")
     files = sorted(folder.glob("*.pts"))
     if not files:
-        raise ValueError(f"{folder}: no .pts files; annotate some frames first")
+        raise InputError(f"{folder}: no .pts files; annotate some frames first")
     indexed: dict[int, Path] = {}
     for f in files:
-        digits = re.findall(r"\d+", f.stem)
-        if not digits:
-            raise ValueError(f"{f}: the file name carries no frame index; name it like 000123.pts")
-        i = int(digits[-1]) - index_base
+        # the frame index is the last run of digits; a minus sign that starts the name, or
+        # follows a separator, makes it negative (a hyphen inside a word, frame-12, does not)
+        m = re.search(r"(?:(^|[^0-9A-Za-z])-)?(\d+)(?!.*\d)", f.stem)
+        if not m:
+            raise InputError(f"{f}: the file name carries no frame index; name it like 000123.pts")
+        if m.group(1) is not None:
+            raise InputError(f"{f}: names frame -{m.group(2)}; frame indices are non-negative integers")
+        i = int(m.group(2)) - index_base
         if i < 0:
-            raise ValueError(f"{f}: names frame {i + index_base}, before the first frame "
+            raise InputError(f"{f}: names frame {i + index_base}, before the first frame "
                              f"({index_base}); check index_base")
         if i in indexed:
-            raise ValueError(f"{f} and {indexed[i]} both name frame {i}")
+            raise InputError(f"{f} and {indexed[i]} both name frame {i}")
         indexed[i] = f
     return dict(sorted(indexed.items()))
 
@@ -198,6 +211,6 @@ def read_annotation_folder(folder: str | os.PathLike, index_base: int = 0) -> tu
     first = len(shapes[0])
     for f, s in zip(indexed.values(), shapes):
         if len(s) != first:
-            raise ValueError(f"{f}: {len(s)} points, but {indexed[frames[0]]} has {first}; "
+            raise InputError(f"{f}: {len(s)} points, but {indexed[frames[0]]} has {first}; "
                              "every annotation must use the same point layout")
     return frames, np.stack(shapes)

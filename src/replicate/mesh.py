@@ -13,6 +13,8 @@ import cv2
 import numpy as np
 from scipy.spatial import Delaunay
 
+from .errors import InputError
+
 __all__ = ["triangulate", "signed_areas", "triangle_affines", "rasterise", "pixel_maps", "warp_mesh"]
 
 
@@ -85,7 +87,7 @@ def rasterise(points: np.ndarray, triangles: np.ndarray, shape: tuple[int, int],
     """
     n = len(triangles)
     if n >= np.iinfo(np.int16).max:
-        raise ValueError(f"{n} triangles: at most {np.iinfo(np.int16).max - 1} can be rasterised")
+        raise InputError(f"{n} triangles: at most {np.iinfo(np.int16).max - 1} can be rasterised")
     ids = np.full(shape, n, np.int16)
     fixed = np.round((np.asarray(points, float)[triangles] - origin) * 16).astype(np.int32)  # 4 sub-pixel bits
     for t in range(n) if order is None else order:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = ["PCA"]
 
 
@@ -39,9 +41,9 @@ class PCA:
         """Fit to ``X``, ``(n_samples, n_features)``; returns self."""
         X = np.asarray(X, dtype=float)
         if X.ndim != 2 or len(X) == 0:
-            raise ValueError(f"PCA needs a non-empty 2-D array of samples, got shape {X.shape}")
+            raise InputError(f"PCA needs a non-empty 2-D array of samples, got shape {X.shape}")
         if not np.isfinite(X).all():
-            raise ValueError("PCA input contains NaN or infinity")
+            raise InputError("PCA input contains NaN or infinity")
         self.mean_ = X.mean(axis=0)
         centred = X - self.mean_
         if len(X) > 1:
@@ -74,13 +76,13 @@ class PCA:
             return len(var)
         if isinstance(n, (float, np.floating)):
             if not 0 < n <= 1:
-                raise ValueError(f"n_components={n}: a variance fraction must lie in (0, 1]")
+                raise InputError(f"n_components={n}: a variance fraction must lie in (0, 1]")
             if self.total_variance_ == 0:
                 return 0
             frac = np.cumsum(var) / self.total_variance_
             return int(min(np.searchsorted(frac, n - 1e-12) + 1, len(var)))
         if int(n) < 0:
-            raise ValueError(f"n_components={n} must not be negative")
+            raise InputError(f"n_components={n} must not be negative")
         return min(int(n), len(var))
 
     @property

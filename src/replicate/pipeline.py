@@ -20,15 +20,23 @@ from .aam import AAMFitter, AAMTracker, TrackResult, build_from_annotations
 from .ar import AR2Process, fit_ar2
 from .behaviour import BehaviourModel
 from .compare import compare, paired_test
-from .io import write_text_atomic
+from .errors import InputError
+from .io import read_archive, read_model, save_model, write_text_atomic
 from .video import VideoReader, VideoWriter
 
-__all__ = ["GaussianIID", "track_video", "fit_models", "generate", "score", "significance",
+__all__ = ["GaussianIID", "track_video", "tracking_report", "save_trajectory", "load_trajectory",
+           "load_tracked_fitter", "min_frames", "fit_models", "generate", "score", "significance",
            "junction_jumps", "high_frequency_ratio", "swing_rate", "render_trajectory", "write_results",
            "MODELS"]
 
 #: The generators compared, in the order of the table's columns.
 MODELS = ("ours", "ours_no_residuals", "ar2", "iid")
+#: Share of frames needing a global search (or failing even after it) above which tracking is
+#: reported as having lost the face. Tracking a face that stays in view needs far fewer: 0.2% of
+#: the synthetic dialog's frames, 0–1.6% of the real clips'.
+LOST_SHARE = 0.05
+#: The archive kinds of the trajectories that `replicate track` and `replicate generate` write.
+TRAJECTORY_KINDS = ("TrackedTrajectory", "GeneratedTrajectory")
 
 
 class GaussianIID:
@@ -85,9 +93,91 @@ def track_video(video, annotations, progress: bool = False, index_base: int = 0)
     # containers may overstate the count by a frame or two (variable frame rate); a truncated
     # file loses far more
     if len(result.c) < len(reader) - max(2, len(reader) // 100):
-        raise ValueError(f"{video}: truncated or corrupt: its header announces {len(reader)} frames but "
+        raise InputError(f"{video}: truncated or corrupt: its header announces {len(reader)} frames but "
                          f"only {len(result.c)} decode; re-encode or re-download it")
     return fitter, result, reader.fps
+
+
+def tracking_report(result: TrackResult) -> dict:
+    """How often tracking lost the face, and where.
+
+    Parameters
+    ----------
+    result : TrackResult
+
+    Returns
+    -------
+    dict
+        ``frames``; ``global_searches`` (frames whose first fit failed); ``lost`` (frames still
+        above the failure threshold after the global search); ``troubled_share`` (frames with
+        either); ``troubled_ranges``: ``[first, last]`` frame ranges of those frames; and
+        ``warning``: a sentence when the share exceeds :data:`LOST_SHARE`, else None.
+    """
+    bad = np.asarray(result.global_search, bool) | np.asarray(result.lost, bool)
+    edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(np.int8), 0]))
+    ranges = [[int(a), int(b) - 1] for a, b in zip(edges[::2], edges[1::2])]
+    share = float(bad.mean()) if len(bad) else 0.0
+    warning = None
+    if share > LOST_SHARE:
+        shown = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in ranges[:6]) + (", ..." if len(ranges) > 6 else "")
+        warning = (f"tracking lost the face in {int(bad.sum())} of {len(bad)} frames ({share:.0%}; frames {shown}): "
+                   "the trajectory there may not follow the face; check those frames, annotate some of "
+                   "them, or trim the video")
+    return {"frames": len(bad), "global_searches": int(np.sum(result.global_search)),
+            "lost": int(np.sum(result.lost)), "troubled_share": share, "troubled_ranges": ranges,
+            "warning": warning}
+
+
+def save_trajectory(path, kind: str, Y: np.ndarray, fps: float, arrays: dict | None = None,
+                    meta: dict | None = None) -> Path:
+    """Save a trajectory, with whatever belongs to it, as one archive (:func:`replicate.io.save_model`).
+
+    Parameters
+    ----------
+    path : str or Path
+    kind : str
+        One of :data:`TRAJECTORY_KINDS`.
+    Y : (n_frames, d) ndarray
+    fps : float
+    arrays, meta : dict, optional
+        More arrays and JSON settings to keep in the same file (the AAM, the labels, ...).
+    """
+    return save_model(path, kind, {"Y": np.asarray(Y, float), **(arrays or {})}, {"fps": float(fps), **(meta or {})})
+
+
+def load_trajectory(path) -> tuple[np.ndarray, float]:
+    """``(Y, fps)`` of a trajectory archive written by :func:`save_trajectory`.
+
+    Raises
+    ------
+    InputError
+        Naming the file, if it is not such an archive, or ``Y`` is not a finite ``(n_frames, d)``
+        array, or ``fps`` is not a positive number.
+    """
+    arrays, meta, _ = read_archive(path, TRAJECTORY_KINDS)
+    Y, fps = arrays["Y"], meta["fps"]
+    if Y.ndim != 2 or Y.shape[0] < 2 or Y.shape[1] < 1 or not np.issubdtype(Y.dtype, np.number) \
+            or not np.isfinite(Y).all():
+        raise InputError(f"{path}: damaged trajectory: Y of shape {Y.shape} and dtype {Y.dtype}; expected "
+                         "a finite (n_frames >= 2, d >= 1) array")
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
+        raise InputError(f"{path}: damaged trajectory: fps is {fps!r}, not a positive number")
+    return Y.astype(float), float(fps)
+
+
+def load_tracked_fitter(path) -> AAMFitter:
+    """The AAM that `replicate track` stored inside its trajectory archive (arrays prefixed ``aam.``)."""
+    return read_model(path, "TrackedTrajectory", lambda arrays, meta: AAMFitter.from_arrays(
+        {k[4:]: v for k, v in arrays.items() if k.startswith("aam.")}, meta["aam"]))
+
+
+def min_frames(n_groups: int, d: int = 0) -> int:
+    """The fewest frames a trajectory of ``d`` parameters needs to be modelled with ``n_groups`` groups.
+
+    ``3 n_groups + 1`` for the groups' sub-trajectories of at least 3 frames, and ``2d + 3`` for
+    the AR(2) fit; pass ``d = 0`` to check before tracking, when ``d`` is not known yet.
+    """
+    return max(2 * d + 3, 3 * n_groups + 1)
 
 
 def fit_models(Y: np.ndarray, fps: float, **behaviour_params) -> dict:
@@ -107,14 +197,14 @@ def fit_models(Y: np.ndarray, fps: float, **behaviour_params) -> dict:
     """
     Y = np.asarray(Y, float)
     k = behaviour_params.get("n_groups", BehaviourModel().n_groups)
-    needed = max(2 * Y.shape[1] + 3, 3 * k + 1)
+    needed = min_frames(k, Y.shape[1])
     if len(Y) < needed:
-        raise ValueError(f"the trajectory has {len(Y)} frames; modelling it needs at least {needed} "
+        raise InputError(f"the trajectory has {len(Y)} frames; modelling it needs at least {needed} "
                          f"({k} groups of sub-trajectories of at least 3 frames, and 2d + 3 = "
                          f"{2 * Y.shape[1] + 3} for the AR(2) fit): use a longer video or fewer groups")
     ar = fit_ar2(Y)
     if not ar.is_stable():
-        raise ValueError(f"the AR(2) fit is unstable (spectral radius {ar.spectral_radius():.3f}); "
+        raise InputError(f"the AR(2) fit is unstable (spectral radius {ar.spectral_radius():.3f}); "
                          "its simulation would diverge: use a longer or smoother trajectory")
     return {"behaviour": BehaviourModel(**behaviour_params).fit(Y, fps), "ar2": ar, "iid": GaussianIID(Y)}
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = ["align_similarity", "apply_similarity", "compose_similarity", "invert_similarity",
            "similarity_params", "generalised_procrustes"]
 
@@ -28,7 +30,7 @@ def align_similarity(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     s, d = src - ms, dst - md
     norm = (s ** 2).sum()
     if norm == 0:
-        raise ValueError("cannot align a shape whose points all coincide")
+        raise InputError("cannot align a shape whose points all coincide")
     a = (s * d).sum() / norm
     b = (s[:, 0] * d[:, 1] - s[:, 1] * d[:, 0]).sum() / norm
     m = np.array([[a, -b], [b, a]])

@@ -15,6 +15,8 @@ from typing import Iterable, Iterator
 import cv2
 import numpy as np
 
+from .errors import InputError
+
 __all__ = ["VideoReader", "VideoWriter", "write_video", "concat_videos", "video_info"]
 
 
@@ -49,7 +51,7 @@ class VideoReader:
         ok, first = cap.read() if cap.isOpened() else (False, None)
         if not ok:
             cap.release()
-            raise ValueError(f"{self.path}: not a readable video (OpenCV could not decode a frame); "
+            raise InputError(f"{self.path}: not a readable video (OpenCV could not decode a frame); "
                              "check that the file is complete and in a common codec such as H.264")
         self.fps = float(cap.get(cv2.CAP_PROP_FPS)) or 25.0
         self.size = (first.shape[1], first.shape[0])
@@ -107,7 +109,7 @@ class VideoReader:
                 cap.release()
         missing = sorted(wanted - got.keys())
         if missing:
-            raise IndexError(f"{self.path}: frames {missing[:5]} are past the end of the video "
+            raise InputError(f"{self.path}: frames {missing[:5]} are past the end of the video "
                              f"({len(got) and max(got) + 1 or 0} frames decoded)")
         w, h = self.size
         return np.stack([got[i] for i in indices]) if indices else np.empty((0, h, w, 3), np.uint8)
@@ -160,7 +162,7 @@ class VideoWriter:
 
         w, h = size
         if w % 2 or h % 2 or w < 16 or h < 16:
-            raise ValueError(f"video size {w}x{h}: width and height must be even and at least 16")
+            raise InputError(f"video size {w}x{h}: width and height must be even and at least 16")
         self.path = Path(path)
         self.size = (int(w), int(h))
         fd, tmp = tempfile.mkstemp(suffix=".mp4", prefix=f".{self.path.stem}-", dir=self.path.parent)
@@ -179,7 +181,7 @@ class VideoWriter:
         """Append one ``(height, width, 3)`` uint8 BGR frame."""
         w, h = self.size
         if frame.shape != (h, w, 3) or frame.dtype != np.uint8:
-            raise ValueError(f"frame of shape {frame.shape} and dtype {frame.dtype}: "
+            raise InputError(f"frame of shape {frame.shape} and dtype {frame.dtype}: "
                              f"expected ({h}, {w}, 3) uint8")
         self._gen.send(np.ascontiguousarray(frame))
         self.n_frames += 1
@@ -229,7 +231,7 @@ def write_video(path, frames: Iterable[np.ndarray], fps: float, **kwargs) -> int
     it = iter(frames)
     first = next(it, None)
     if first is None:
-        raise ValueError(f"{path}: no frames to write")
+        raise InputError(f"{path}: no frames to write")
     with VideoWriter(path, fps, (first.shape[1], first.shape[0]), **kwargs) as out:
         out.write(first)
         for frame in it:

@@ -8,6 +8,7 @@ from ..landmarks import annotation_files, read_annotation_folder
 from ..video import VideoReader
 from .fitter import AAMFitter
 from .model import AAM
+from ..errors import InputError
 
 __all__ = ["build_from_annotations"]
 
@@ -46,7 +47,7 @@ def build_from_annotations(video, annotations, index_base: int = 0,
     frames, shapes = read_annotation_folder(annotations, index_base)
     reader = VideoReader(video)
     if frames[-1] >= len(reader):
-        raise ValueError(f"{files[int(frames[-1])]}: names frame {frames[-1]}, but {video} has "
+        raise InputError(f"{files[int(frames[-1])]}: names frame {frames[-1]}, but {video} has "
                          f"{len(reader)} frames; remove it or fix its name")
     images = reader.read(frames)
     names = [str(files[int(i)]) for i in frames]

@@ -15,6 +15,7 @@ from ..landmarks import inter_ocular
 from ..procrustes import compose_similarity
 from .fitter import AAMFitter
 from .model import AAM
+from ..errors import InputError
 
 __all__ = ["landmark_errors", "longest_run", "encode_video", "mode_correlations", "convergence_basin"]
 
@@ -34,7 +35,7 @@ def landmark_errors(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """
     predicted, truth = np.asarray(predicted, float), np.asarray(truth, float)
     if predicted.shape != truth.shape:
-        raise ValueError(f"predicted {predicted.shape} and true {truth.shape} shapes differ")
+        raise InputError(f"predicted {predicted.shape} and true {truth.shape} shapes differ")
     err = np.linalg.norm(predicted - truth, axis=-1).mean(axis=-1)
     scale = inter_ocular(truth) if truth.shape[-2] == 68 else np.linalg.norm(np.ptp(truth, axis=-2), axis=-1)
     return err / scale
@@ -75,7 +76,7 @@ def encode_video(model: AAM, frames: Iterable[np.ndarray], shapes: np.ndarray, p
         cs.append(enc["c"])
         Ts.append(enc["T"])
     if len(cs) != len(shapes):
-        raise ValueError(f"{len(shapes)} shapes but only {len(cs)} frames")
+        raise InputError(f"{len(shapes)} shapes but only {len(cs)} frames")
     return {"c": np.array(cs), "T": np.array(Ts)}
 
 

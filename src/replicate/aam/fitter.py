@@ -17,16 +17,19 @@ METHOD.md §2.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import cv2
 import numpy as np
 
-from ..io import load_model, save_model
+from ..io import read_model, save_model
 from ..procrustes import compose_similarity, invert_similarity
 from .model import AAM
 from .warp import normalise, sample_at
 
 __all__ = ["AAMFitter", "FitResult"]
+
+_KIND = "AAMFitter"
 
 
 def _similarity_step(t: np.ndarray) -> np.ndarray:
@@ -233,19 +236,27 @@ class AAMFitter:
                          history_c=np.array(hist_c), history_T=np.array(hist_T))
 
     # --- persistence ---------------------------------------------------------------------------
-    def save(self, path) -> None:
-        """Save the model and the learned update together as ``path.npz`` + ``path.json``."""
+    def to_arrays(self) -> tuple[dict, dict]:
+        """The model and the learned update as ``(arrays, meta)`` (see :func:`replicate.io.save_model`)."""
         arrays, meta = self.model.to_arrays()
         arrays.update(update=self.update_, jacobian=self.jacobian_, training_errors=self.training_errors_,
                       displaced_errors=self.displaced_errors_)
         meta.update(max_iterations=self.max_iterations, tol=self.tol, clamp=self.clamp)
-        save_model(path, "AAMFitter", arrays, meta)
+        return arrays, meta
 
     @classmethod
-    def load(cls, path) -> "AAMFitter":
-        """Load a trained fitter (and its model) written by :meth:`save`."""
-        arrays, meta = load_model(path, "AAMFitter")
+    def from_arrays(cls, arrays: dict, meta: dict) -> "AAMFitter":
+        """Rebuild a trained fitter from :meth:`to_arrays` output."""
         fitter = cls(AAM.from_arrays(arrays, meta), meta["max_iterations"], meta["tol"], meta["clamp"])
         fitter.update_, fitter.jacobian_ = arrays["update"], arrays["jacobian"]
         fitter.training_errors_, fitter.displaced_errors_ = arrays["training_errors"], arrays["displaced_errors"]
         return fitter
+
+    def save(self, path) -> Path:
+        """Save the model and the learned update together as one ``path.npz`` archive."""
+        return save_model(path, _KIND, *self.to_arrays())
+
+    @classmethod
+    def load(cls, path) -> "AAMFitter":
+        """Load a trained fitter (and its model) written by :meth:`save`."""
+        return read_model(path, _KIND, cls.from_arrays)

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..io import load_model, save_model
+from ..errors import InputError
+from ..io import read_model, save_model
 from ..mesh import signed_areas, triangulate, warp_mesh
 from ..pca import PCA
 from ..procrustes import align_similarity, apply_similarity, generalised_procrustes
@@ -29,24 +30,26 @@ def _validate(images, shapes, names):
     n = len(images)
     names = list(names) if names is not None else [f"training image {i}" for i in range(n)]
     if n < 2:
-        raise ValueError(f"an appearance model needs at least 2 annotated frames, got {n}; "
+        raise InputError(f"an appearance model needs at least 2 annotated frames, got {n}; "
                          "annotate more frames (about 100 spread over the video is typical)")
     if shapes.ndim != 3 or shapes.shape[0] != n or shapes.shape[2] != 2:
-        raise ValueError(f"shapes of shape {shapes.shape}: expected ({n}, n_points, 2), one per image")
+        raise InputError(f"shapes of shape {shapes.shape}: expected ({n}, n_points, 2), one per image")
     if shapes.shape[1] < 3:
-        raise ValueError(f"{shapes.shape[1]} points per shape: at least 3 are needed for a mesh")
+        raise InputError(f"{shapes.shape[1]} points per shape: at least 3 are needed for a mesh")
     size = images[0].shape[:2]
     for name, im, pts in zip(names, images, shapes):
         if im.shape[:2] != size:
-            raise ValueError(f"{name}: frame of size {im.shape[1]}x{im.shape[0]}, but the first is "
+            raise InputError(f"{name}: frame of size {im.shape[1]}x{im.shape[0]}, but the first is "
                              f"{size[1]}x{size[0]}; every training frame must have the same size")
         if not np.isfinite(pts).all():
-            raise ValueError(f"{name}: its annotation has NaN or infinite coordinates")
+            raise InputError(f"{name}: its annotation has NaN or infinite coordinates")
+        if np.ptp(pts, axis=0).min() < 1:
+            raise InputError(f"{name}: its annotated points all lie on one point or line; a face spans an area")
         # a face at the frame's edge may have a few points just outside it (sampling repeats
         # the border); points far outside are a wrong annotation
         margin = 0.05 * np.array([size[1], size[0]])
         if (pts < -margin).any() or (pts > np.array([size[1] - 1, size[0] - 1]) + margin).any():
-            raise ValueError(f"{name}: annotated points lie outside the {size[1]}x{size[0]} frame; "
+            raise InputError(f"{name}: annotated points lie outside the {size[1]}x{size[0]} frame; "
                              "check the annotation's coordinates (x, y in pixels)")
     return shapes, names
 
@@ -114,7 +117,14 @@ class AAM:
         self.frame_ = ReferenceFrame(self.mean_shape_, tri)
         self.shape_pca_ = PCA(self.shape_variance).fit((aligned * k).reshape(len(shapes), -1))
         grey = [self.prepare(im) for im in images]
-        textures = np.stack([self.frame_.sample_normalised(g, s)[0] for g, s in zip(grey, shapes)])
+        sampled = [self.frame_.sample_normalised(g, s) for g, s in zip(grey, shapes)]
+        # a blank frame, or an annotation off the face, samples one grey level: no texture to model
+        flat = [name for name, (_, gain, _) in zip(names, sampled) if gain < 0.5]
+        if flat:
+            raise InputError(f"{flat[0]}: the annotated face region is flat (a single grey level) in "
+                             f"{len(flat)} of {len(names)} annotated frames; the frames are blank or the "
+                             "annotations do not lie on the face in this video")
+        textures = np.stack([t for t, _, _ in sampled])
         self.texture_pca_ = PCA(self.texture_variance).fit(textures)
         b_s = self.shape_pca_.transform((aligned * k).reshape(len(shapes), -1))
         b_g = self.texture_pca_.transform(textures)
@@ -253,11 +263,11 @@ class AAM:
         model._precompute()
         return model
 
-    def save(self, path) -> None:
-        """Save as ``path.npz`` + ``path.json`` (no pickle)."""
-        save_model(path, "AAM", *self.to_arrays())
+    def save(self, path) -> "Path":
+        """Save as one ``path.npz`` archive (no pickle; see :func:`replicate.io.save_model`)."""
+        return save_model(path, "AAM", *self.to_arrays())
 
     @classmethod
     def load(cls, path) -> "AAM":
         """Load a model written by :meth:`save`."""
-        return cls.from_arrays(*load_model(path, "AAM"))
+        return read_model(path, "AAM", cls.from_arrays)

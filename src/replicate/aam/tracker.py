@@ -15,6 +15,7 @@ import numpy as np
 
 from ..procrustes import compose_similarity, similarity_params
 from .fitter import AAMFitter, FitResult
+from ..errors import InputError
 
 __all__ = ["AAMTracker", "TrackResult"]
 
@@ -34,7 +35,9 @@ class TrackResult:
     errors : (n_frames,) ndarray
         Final grey-level error per frame.
     global_search : (n_frames,) bool ndarray
-        Whether a global search ran for the frame.
+        Whether a global search ran for the frame (its first fit failed).
+    lost : (n_frames,) bool ndarray
+        Whether the frame's final error is still above the failure threshold.
     n_iterations : (n_frames,) int ndarray
     gain, offset : (n_frames,) ndarray
         Texture normalisation per frame.
@@ -45,6 +48,7 @@ class TrackResult:
     shapes: np.ndarray
     errors: np.ndarray
     global_search: np.ndarray
+    lost: np.ndarray
     n_iterations: np.ndarray
     gain: np.ndarray
     offset: np.ndarray
@@ -172,7 +176,7 @@ class AAMTracker:
 
         model, f = self.fitter.model, self.fitter
         out: dict[str, list] = {k: [] for k in ("c", "T", "shapes", "errors", "global_search",
-                                                "n_iterations", "gain", "offset")}
+                                                "lost", "n_iterations", "gain", "offset")}
         c = T = None
         for i, frame in enumerate(tqdm(frames, total=n_frames, desc="tracking", unit="frame", disable=not progress)):
             grey = model.prepare(frame)
@@ -187,9 +191,10 @@ class AAMTracker:
                     result = best
             c, T = result.c, result.T
             for key, value in (("c", c), ("T", T), ("shapes", result.shape), ("errors", result.error),
-                               ("global_search", searched), ("n_iterations", result.n_iterations),
+                               ("global_search", searched), ("lost", result.error > self.threshold),
+                               ("n_iterations", result.n_iterations),
                                ("gain", result.gain), ("offset", result.offset)):
                 out[key].append(value)
         if c is None:
-            raise ValueError("the video has no frames to track")
+            raise InputError("the video has no frames to track")
         return TrackResult(**{k: np.array(v) for k, v in out.items()})

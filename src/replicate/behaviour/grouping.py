@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
+
 __all__ = ["GroupingResult", "group_subtrajectories"]
 
 # rows of union variances computed at once when the cached minima are set up
@@ -121,17 +123,17 @@ def group_subtrajectories(X, n_groups: int | None = None, *,
     """
     X = np.asarray(X, dtype=float)
     if X.ndim != 2 or len(X) == 0 or X.shape[1] == 0:
-        raise ValueError(f"X must be a non-empty (n_subtrajectories, n_features) array, got shape {X.shape}")
+        raise InputError(f"X must be a non-empty (n_subtrajectories, n_features) array, got shape {X.shape}")
     if not np.isfinite(X).all():
-        raise ValueError("X contains NaN or infinity; check the trajectory the sub-trajectories came from")
+        raise InputError("X contains NaN or infinity; check the trajectory the sub-trajectories came from")
     P = len(X)
     if n_groups is None and max_variance is None:
-        raise ValueError("give n_groups (the number of groups K) or max_variance (a stopping threshold)")
+        raise InputError("give n_groups (the number of groups K) or max_variance (a stopping threshold)")
     if n_groups is not None and not 1 <= int(n_groups) <= P:
-        raise ValueError(f"n_groups={n_groups} must lie in [1, {P}] (the number of sub-trajectories); "
+        raise InputError(f"n_groups={n_groups} must lie in [1, {P}] (the number of sub-trajectories); "
                          "lower it or segment a longer trajectory")
     if max_variance is not None and not max_variance >= 0:
-        raise ValueError(f"max_variance={max_variance} must be a non-negative number")
+        raise InputError(f"max_variance={max_variance} must be a non-negative number")
     K = 1 if n_groups is None else int(n_groups)
     limit = np.inf if max_variance is None else float(max_variance)
 

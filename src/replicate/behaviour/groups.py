@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..pca import PCA
+from ..errors import InputError
 
 __all__ = ["GroupModel", "split_vector"]
 
@@ -52,10 +53,10 @@ class GroupModel:
         """Fit to the members' vectors ``X``, ``(n_members, n_features) ndarray``; returns self."""
         X = np.asarray(X, dtype=float)
         if X.ndim != 2 or len(X) == 0 or X.shape[1] == 0:
-            raise ValueError(f"X must be a non-empty (n_members, n_features) array of [s; delta] "
+            raise InputError(f"X must be a non-empty (n_members, n_features) array of [s; delta] "
                              f"vectors, got shape {X.shape}")
         if not np.isfinite(X).all():
-            raise ValueError("X contains NaN or infinity")
+            raise InputError("X contains NaN or infinity")
         self.pca_ = PCA(self.n_components).fit(X)
         b = self.pca_.transform(X)
         self.b_mean_ = b.mean(axis=0)
@@ -138,11 +139,11 @@ def split_vector(v, d: int, n_samples: int = 50, time_weight: float = 1.0) -> tu
     v = np.asarray(v, dtype=float)
     d, n_samples = int(d), int(n_samples)
     if d < 1 or n_samples < 2:
-        raise ValueError(f"d={d} must be at least 1 and n_samples={n_samples} at least 2")
+        raise InputError(f"d={d} must be at least 1 and n_samples={n_samples} at least 2")
     if not time_weight > 0:
-        raise ValueError(f"time_weight={time_weight} must be positive")
+        raise InputError(f"time_weight={time_weight} must be positive")
     if v.ndim == 0 or v.shape[-1] != n_samples * (d + 1):
-        raise ValueError(f"v has {v.shape[-1] if v.ndim else 0} values per vector; n_samples={n_samples} "
+        raise InputError(f"v has {v.shape[-1] if v.ndim else 0} values per vector; n_samples={n_samples} "
                          f"points of d={d} parameters and their timings need {n_samples * (d + 1)}")
     s = v[..., :n_samples * d].reshape(*v.shape[:-1], n_samples, d)
     return s, v[..., n_samples * d:] / time_weight

@@ -7,7 +7,8 @@ import os
 
 import numpy as np
 
-from ..io import load_model, save_model
+from ..errors import InputError
+from ..io import read_model, save_model
 from .groups import GroupModel, split_vector
 from .grouping import GroupingResult, group_subtrajectories
 from .segmentation import Segmentation, segment
@@ -22,18 +23,18 @@ _KIND = "BehaviourModel"
 def _check_input(Y, fps, lengths) -> tuple[np.ndarray, float, np.ndarray]:
     Y = np.asarray(Y, dtype=float)
     if Y.ndim != 2 or Y.shape[1] == 0:
-        raise ValueError(f"Y must be an (n_frames, n_params) array with n_params >= 1, got shape "
+        raise InputError(f"Y must be an (n_frames, n_params) array with n_params >= 1, got shape "
                          f"{Y.shape}; pass one row of appearance parameters per frame")
     if not np.isfinite(Y).all():
-        raise ValueError("Y contains NaN or infinity; drop or interpolate the bad frames first")
+        raise InputError("Y contains NaN or infinity; drop or interpolate the bad frames first")
     if not (np.isscalar(fps) and np.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps={fps!r} must be a positive number of frames per second (25 in the paper)")
+        raise InputError(f"fps={fps!r} must be a positive number of frames per second (25 in the paper)")
     if lengths is None:
         lengths = np.array([len(Y)])
     lengths = np.asarray(lengths)
     if lengths.ndim != 1 or len(lengths) == 0 or not np.issubdtype(lengths.dtype, np.integer) \
             or (lengths < 1).any() or lengths.sum() != len(Y):
-        raise ValueError(f"lengths must be positive integers summing to the {len(Y)} frames of Y, "
+        raise InputError(f"lengths must be positive integers summing to the {len(Y)} frames of Y, "
                          f"got {np.asarray(lengths).tolist()}")
     return Y, float(fps), lengths.astype(int)
 
@@ -145,17 +146,17 @@ class BehaviourModel:
         Y, fps, lengths = _check_input(Y, fps, lengths)
         K = int(self.n_groups)
         if K < 1:
-            raise ValueError(f"n_groups={self.n_groups} must be at least 1")
+            raise InputError(f"n_groups={self.n_groups} must be at least 1")
         # K pieces need K + 1 nodes on distinct frames
         if len(Y) < K + 1:
-            raise ValueError(f"Y has {len(Y)} frames; at least n_groups + 1 = {K + 1} are needed "
+            raise InputError(f"Y has {len(Y)} frames; at least n_groups + 1 = {K + 1} are needed "
                              "(one more node than pieces); pass a longer trajectory or lower n_groups")
         seg = segment(Y, self.n_neighbours, self.every)
         seq = np.repeat(np.arange(len(lengths)), lengths)
         pieces = seg.pieces()
         pieces = pieces[seq[pieces[:, 0]] == seq[pieces[:, 1]]]
         if len(pieces) < K:
-            raise ValueError(f"n_groups={K} exceeds the {len(pieces)} sub-trajectories found in "
+            raise InputError(f"n_groups={K} exceeds the {len(pieces)} sub-trajectories found in "
                              f"{len(Y)} frames; lower n_groups to at most {len(pieces)}, lower "
                              "n_neighbours (more nodes), or pass a longer trajectory")
         sub = extract_subtrajectories(Y, pieces, fps, self.n_samples)
@@ -204,7 +205,7 @@ class BehaviourModel:
         Bettinger & Cootes (2004), section 3.6; METHOD section 7.
         """
         if int(n_frames) != n_frames or n_frames < 0:
-            raise ValueError(f"n_frames={n_frames} must be a non-negative integer")
+            raise InputError(f"n_frames={n_frames} must be a non-negative integer")
         rng = np.random.default_rng(rng)
         n_frames, d = int(n_frames), self.d_
         frames, labels, history = [], [], []
@@ -224,9 +225,10 @@ class BehaviourModel:
             return np.zeros((0, d)), np.zeros(0, int)
         return np.concatenate(frames)[:n_frames], np.concatenate(labels)[:n_frames]
 
-    def save(self, path: str | os.PathLike) -> None:
-        """Save to ``path.npz`` (segmentation, labels, every group's arrays) and ``path.json``
-        (settings, frame rate and the VLMM), through :func:`replicate.io.save_model`."""
+    def save(self, path: str | os.PathLike):
+        """Save as one ``path.npz`` archive (segmentation, labels and every group's arrays, with the
+        settings, frame rate and VLMM as its JSON entry) through :func:`replicate.io.save_model`;
+        returns its path."""
         # the Segmentation's array fields go to the npz, its settings to the JSON
         seg = {f.name: getattr(self.segmentation_, f.name) for f in dataclasses.fields(self.segmentation_)}
         arrays = {f"seg_{k}": v for k, v in seg.items() if isinstance(v, np.ndarray)}
@@ -237,12 +239,15 @@ class BehaviourModel:
         meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_,
                 "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
                 "vlmm": self.vlmm_.to_dict()}
-        save_model(path, _KIND, arrays, meta)
+        return save_model(path, _KIND, arrays, meta)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "BehaviourModel":
         """Load a model written by :meth:`save`."""
-        arrays, meta = load_model(path, _KIND)
+        return read_model(path, _KIND, cls._from_arrays)
+
+    @classmethod
+    def _from_arrays(cls, arrays: dict, meta: dict) -> "BehaviourModel":
         model = cls(**meta["params"])
         model.segmentation_ = Segmentation(**{k[4:]: v for k, v in arrays.items() if k.startswith("seg_")},
                                            **meta["segmentation"])

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..errors import InputError
+
 __all__ = ["Segmentation", "mean_shift_modes", "find_nodes", "segment", "default_n_neighbours",
            "default_every"]
 
@@ -24,13 +26,13 @@ _CHUNK_VALUES = 4_000_000
 def _check_trajectory(Y, name: str = "Y", min_frames: int = 1) -> np.ndarray:
     Y = np.asarray(Y, dtype=float)
     if Y.ndim != 2 or Y.shape[1] == 0:
-        raise ValueError(f"{name} must be an (n_frames, n_params) array with n_params >= 1, "
+        raise InputError(f"{name} must be an (n_frames, n_params) array with n_params >= 1, "
                          f"got shape {Y.shape}; pass one row of appearance parameters per frame")
     if len(Y) < min_frames:
-        raise ValueError(f"{name} has {len(Y)} frames; at least {min_frames} are needed; "
+        raise InputError(f"{name} has {len(Y)} frames; at least {min_frames} are needed; "
                          "pass a longer trajectory")
     if not np.isfinite(Y).all():
-        raise ValueError(f"{name} contains NaN or infinity; drop or interpolate the bad frames first")
+        raise InputError(f"{name} contains NaN or infinity; drop or interpolate the bad frames first")
     return Y
 
 
@@ -93,11 +95,11 @@ def _modes_and_basins(Y, n_neighbours, every, tol, max_iter, merge_fraction):
     Y = _check_trajectory(Y)
     n, every = int(n_neighbours), int(every)
     if not 1 <= n <= len(Y):
-        raise ValueError(f"n_neighbours={n_neighbours} must lie in [1, {len(Y)}] (the number of frames)")
+        raise InputError(f"n_neighbours={n_neighbours} must lie in [1, {len(Y)}] (the number of frames)")
     if every < 1:
-        raise ValueError(f"every={every} must be at least 1 (1 starts mean shift from every frame)")
+        raise InputError(f"every={every} must be at least 1 (1 starts mean shift from every frame)")
     if not tol > 0 or int(max_iter) < 1 or not merge_fraction >= 0:
-        raise ValueError(f"tol={tol} must be positive, max_iter={max_iter} at least 1 and "
+        raise InputError(f"tol={tol} must be positive, max_iter={max_iter} at least 1 and "
                          f"merge_fraction={merge_fraction} non-negative")
     tree = cKDTree(Y)
     step_tol, max_iter = tol * _scale(Y), int(max_iter)
@@ -228,11 +230,11 @@ def find_nodes(Y, modes, radii, *, basin=None, min_run: int = 3,
     modes = np.asarray(modes, dtype=float)
     radii = np.asarray(radii, dtype=float)
     if modes.ndim != 2 or modes.shape[1] != Y.shape[1] or len(modes) == 0:
-        raise ValueError(f"modes must be a non-empty (n_modes, {Y.shape[1]}) array, got shape {modes.shape}")
+        raise InputError(f"modes must be a non-empty (n_modes, {Y.shape[1]}) array, got shape {modes.shape}")
     if radii.shape != (len(modes),) or not (np.isfinite(radii).all() and (radii >= 0).all()):
-        raise ValueError(f"radii must be {len(modes)} finite non-negative numbers, one per mode")
+        raise InputError(f"radii must be {len(modes)} finite non-negative numbers, one per mode")
     if int(min_run) < 1 or int(min_gap) < 1:
-        raise ValueError(f"min_run={min_run} and min_gap={min_gap} must be at least 1 frame")
+        raise InputError(f"min_run={min_run} and min_gap={min_gap} must be at least 1 frame")
     # a zero radius (a mode on repeated identical frames) still owns the frames at the mode
     r = np.maximum(radii, 1e-12 * _scale(Y))
     if basin is None:
@@ -249,7 +251,7 @@ def find_nodes(Y, modes, radii, *, basin=None, min_run: int = 3,
         owner = np.asarray(basin)
         if owner.shape != (len(Y),) or owner.dtype.kind not in "iu" or not (
                 (owner >= -1) & (owner < len(modes))).all():
-            raise ValueError(f"basin must hold {len(Y)} integers in [-1, {len(modes)}), one per frame")
+            raise InputError(f"basin must hold {len(Y)} integers in [-1, {len(modes)}), one per frame")
     # jitter: a stretch of runs shorter than min_run joins the visits on both sides if they are
     # to the same mode, and no visit otherwise
     start = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
@@ -378,7 +380,7 @@ def segment(Y, n_neighbours: int | None = None, every: int | None = None, *,
     modes, radii, basin = _modes_and_basins(Y, n, m, _TOL, _MAX_ITER, _MERGE_FRACTION)
     nodes, node_modes = find_nodes(Y, modes, radii, basin=basin, min_run=min_run, min_gap=min_gap)
     if len(nodes) < 2:
-        raise ValueError(f"segmentation found {len(nodes)} node(s) in {len(Y)} frames with "
+        raise InputError(f"segmentation found {len(nodes)} node(s) in {len(Y)} frames with "
                          f"n_neighbours={n}; at least 2 are needed: lower n_neighbours (more, "
                          "smaller modes) or pass a longer trajectory that revisits its modes")
     return Segmentation(modes, radii, nodes, node_modes, basin, n, m, int(min_run), int(min_gap))

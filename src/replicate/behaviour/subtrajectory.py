@@ -8,6 +8,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from .segmentation import _check_trajectory
+from ..errors import InputError
 
 __all__ = ["SubTrajectories", "resample_piece", "extract_subtrajectories", "piece_to_frames"]
 
@@ -18,7 +19,7 @@ _DENSE_PER_SAMPLE = 10
 
 def _check_n_samples(n_samples) -> int:
     if int(n_samples) < 2:
-        raise ValueError(f"n_samples={n_samples} must be at least 2 (a piece has a first and a last point)")
+        raise InputError(f"n_samples={n_samples} must be at least 2 (a piece has a first and a last point)")
     return int(n_samples)
 
 
@@ -59,7 +60,7 @@ def resample_piece(points, times, n_samples: int = 50) -> tuple[np.ndarray, np.n
     n_samples = _check_n_samples(n_samples)
     times = np.asarray(times, dtype=float)
     if times.shape != (len(points),) or not np.isfinite(times).all() or (np.diff(times) <= 0).any():
-        raise ValueError(f"times must be {len(points)} finite, strictly increasing values, one per point")
+        raise InputError(f"times must be {len(points)} finite, strictly increasing values, one per point")
     spline = CubicSpline(times, points, axis=0)
     u = np.linspace(times[0], times[-1], max(_DENSE_PER_FRAME * (len(points) - 1),
                                               _DENSE_PER_SAMPLE * n_samples) + 1)
@@ -120,7 +121,7 @@ class SubTrajectories:
         Paper section 3.4.1, equation (2).
         """
         if not time_weight > 0:
-            raise ValueError(f"time_weight={time_weight} must be positive")
+            raise InputError(f"time_weight={time_weight} must be positive")
         return np.concatenate([self.s.reshape(len(self.s), -1), time_weight * self.delta], axis=1)
 
 
@@ -148,12 +149,12 @@ def extract_subtrajectories(Y, pieces, fps: float, n_samples: int = 50) -> SubTr
     n_samples = _check_n_samples(n_samples)
     pieces = np.asarray(pieces)
     if pieces.ndim != 2 or pieces.shape[1] != 2 or len(pieces) == 0 or pieces.dtype.kind not in "iu":
-        raise ValueError(f"pieces must be a non-empty (n_pieces, 2) integer array, got {pieces.dtype} "
+        raise InputError(f"pieces must be a non-empty (n_pieces, 2) integer array, got {pieces.dtype} "
                          f"{pieces.shape}")
     if (pieces[:, 0] < 0).any() or (pieces[:, 1] >= len(Y)).any() or (pieces[:, 1] <= pieces[:, 0]).any():
-        raise ValueError(f"pieces must satisfy 0 <= start < end < {len(Y)} (the number of frames)")
+        raise InputError(f"pieces must satisfy 0 <= start < end < {len(Y)} (the number of frames)")
     if not fps > 0:
-        raise ValueError(f"fps={fps} must be positive")
+        raise InputError(f"fps={fps} must be positive")
     s = np.empty((len(pieces), n_samples, Y.shape[1]))
     delta = np.empty((len(pieces), n_samples))
     for k, (a, b) in enumerate(pieces):
@@ -199,9 +200,9 @@ def piece_to_frames(s, delta, fps: float) -> np.ndarray:
     s = _check_trajectory(s, "s", min_frames=2)
     delta = np.asarray(delta, dtype=float)
     if delta.shape != (len(s),) or not np.isfinite(delta).all():
-        raise ValueError(f"delta must be {len(s)} finite timings, one per point of s")
+        raise InputError(f"delta must be {len(s)} finite timings, one per point of s")
     if not fps > 0:
-        raise ValueError(f"fps={fps} must be positive")
+        raise InputError(f"fps={fps} must be positive")
     delta = np.maximum.accumulate(delta - delta[0])
     group = np.cumsum(np.r_[True, np.diff(delta) > 1e-3 / fps]) - 1
     count = np.bincount(group)

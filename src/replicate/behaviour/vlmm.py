@@ -11,6 +11,8 @@ from collections import deque
 
 import numpy as np
 
+from ..errors import InputError
+
 __all__ = ["VLMM"]
 
 _DIVERGENCES = ("matusita", "kl")
@@ -28,25 +30,25 @@ def _check_labels(labels, lengths, n_labels) -> tuple[np.ndarray, np.ndarray, in
     """Validate a concatenated label array and its ``lengths``; return them with ``n_labels``."""
     x = np.asarray(labels)
     if x.ndim != 1 or x.size == 0:
-        raise ValueError(f"labels: need a non-empty 1-D array of group labels, got shape {x.shape}")
+        raise InputError(f"labels: need a non-empty 1-D array of group labels, got shape {x.shape}")
     if not (np.issubdtype(x.dtype, np.integer) or (np.issubdtype(x.dtype, np.floating)
                                                    and np.all(np.isfinite(x)) and np.all(x == np.round(x)))):
-        raise ValueError(f"labels: must be integers, got dtype {x.dtype}")
+        raise InputError(f"labels: must be integers, got dtype {x.dtype}")
     x = x.astype(np.int64)
     if x.min() < 0:
-        raise ValueError(f"labels: must be >= 0 (got {x.min()}); relabel groups as 0..K-1")
+        raise InputError(f"labels: must be >= 0 (got {x.min()}); relabel groups as 0..K-1")
     if lengths is None:
         lengths = np.array([len(x)])
     lengths = np.asarray(lengths)
     if lengths.ndim != 1 or not np.issubdtype(lengths.dtype, np.integer) or np.any(lengths < 1) \
             or lengths.sum() != len(x):
-        raise ValueError(f"lengths: must be positive integers summing to len(labels)={len(x)}, "
+        raise InputError(f"lengths: must be positive integers summing to len(labels)={len(x)}, "
                          f"got {lengths.tolist()}")
     top = int(x.max()) + 1
     if n_labels is None:
         n_labels = top
     elif int(n_labels) < top:
-        raise ValueError(f"n_labels={n_labels}: must be at least max(labels)+1={top}")
+        raise InputError(f"n_labels={n_labels}: must be at least max(labels)+1={top}")
     return x, lengths.astype(np.int64), int(n_labels)
 
 
@@ -127,17 +129,17 @@ class VLMM:
 
     def _check_params(self, n_labels: int) -> None:
         if int(self.max_depth) != self.max_depth or self.max_depth < 0:
-            raise ValueError(f"max_depth={self.max_depth}: must be an integer >= 0")
+            raise InputError(f"max_depth={self.max_depth}: must be an integer >= 0")
         if not 0 <= self.p_min <= 1:
-            raise ValueError(f"p_min={self.p_min}: must lie in [0, 1]")
+            raise InputError(f"p_min={self.p_min}: must lie in [0, 1]")
         if not self.epsilon >= 0:
-            raise ValueError(f"epsilon={self.epsilon}: must be >= 0")
+            raise InputError(f"epsilon={self.epsilon}: must be >= 0")
         if self.divergence not in _DIVERGENCES:
-            raise ValueError(f"divergence={self.divergence!r}: must be one of {_DIVERGENCES}")
+            raise InputError(f"divergence={self.divergence!r}: must be one of {_DIVERGENCES}")
         if not 0 <= self.gamma_min <= 1 / n_labels:
-            raise ValueError(f"gamma_min={self.gamma_min}: must lie in [0, 1/n_labels={1 / n_labels:.4g}]")
+            raise InputError(f"gamma_min={self.gamma_min}: must lie in [0, 1/n_labels={1 / n_labels:.4g}]")
         if not self.unseen >= 0:
-            raise ValueError(f"unseen={self.unseen}: must be >= 0")
+            raise InputError(f"unseen={self.unseen}: must be >= 0")
 
     def fit(self, labels, lengths=None, n_labels: int | None = None) -> "VLMM":
         """Learn the suffix tree from one or several label sequences.
@@ -247,7 +249,7 @@ class VLMM:
         (n,) int ndarray
         """
         if n < 0:
-            raise ValueError(f"n={n}: must be >= 0")
+            raise InputError(f"n={n}: must be >= 0")
         rng = np.random.default_rng(rng)
         return self._sample(int(n), list(history), rng=rng)
 

@@ -1,0 +1,136 @@
+"""Signals at several moments of a real run: no temporary is left and the earlier output is intact.
+
+SIGINT, SIGTERM and SIGHUP end the command with status 128 + the signal, after removing what it
+had written. During the final swap they wait until the swap is done, so the output is then the
+new result, whole. SIGKILL cannot be caught: what it leaves is named after the output and the
+dead process, and the next run of the command clears it (restoring the earlier result if the
+kill landed between the two renames of the swap).
+"""
+
+import hashlib
+import json
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+from data_synth.generate import render_sequence
+
+
+def snapshot(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "dir"
+            for p in sorted(folder.rglob("*"))}
+
+
+@pytest.fixture(scope="module")
+def clip(tmp_path_factory):
+    out = tmp_path_factory.mktemp("signals") / "no"
+    render_sequence("no", out, seed=1, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def earlier(clip, tmp_path_factory):
+    """An earlier result of `replicate run` (seed 1), to be kept whole by every interrupted run."""
+    ws = tmp_path_factory.mktemp("earlier")
+    r = subprocess.run(command(clip, "--seed", "1", "--quiet"), cwd=ws, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return ws / "result"
+
+
+def command(clip, *extra, prefix=("-m", "replicate.cli"), annotations=None):
+    return [sys.executable, *prefix, "run", str(clip / "video.mp4"), "--annotations", str(annotations or clip / "annotations"),
+            "--out", "result", "--seconds", "12", *extra]
+
+
+def interrupt_when(argv, cwd, text: str, signum: int, timeout: float = 120) -> subprocess.CompletedProcess:
+    """Run ``argv``, send ``signum`` once its stderr shows ``text``, and wait for it to end."""
+    proc = subprocess.Popen(argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    seen, err = threading.Event(), bytearray()
+
+    def read():
+        while chunk := proc.stderr.read1(4096):
+            err.extend(chunk)
+            if text.encode() in err:
+                seen.set()
+        seen.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    assert seen.wait(timeout), f"never saw {text!r}"
+    assert proc.poll() is None, f"the run ended before {text!r} could be interrupted: {err.decode()[-300:]}"
+    proc.send_signal(signum)
+    proc.wait(timeout)
+    reader.join(timeout)
+    return subprocess.CompletedProcess(argv, proc.returncode, proc.stdout.read().decode(), err.decode())
+
+
+def workspace(earlier, tmp_path):
+    import shutil
+
+    ws = tmp_path / "ws"
+    ws.mkdir()
+    shutil.copytree(earlier, ws / "result")
+    return ws
+
+
+# the swap is slowed down between its two renames, where a signal would lose both results
+SLOW_SWAP = ("-c", "import sys, time, replicate.outputs as o\n"
+                   "real = o._rename\n"
+                   "def slow(a, b):\n"
+                   "    real(a, b)\n"
+                   "    if '.replicate-old-' in str(b):\n"
+                   "        print('swapping', file=sys.stderr, flush=True); time.sleep(2)\n"
+                   "o._rename = slow\n"
+                   "from replicate.cli import main\n"
+                   "sys.exit(main(sys.argv[1:]))\n")
+
+
+@pytest.mark.parametrize("moment, signum", [
+    ("tracking", signal.SIGTERM), ("tracking", signal.SIGINT),
+    ("rendering generated-ours", signal.SIGTERM), ("rendering generated-ar2", signal.SIGINT),
+    ("rendering generated-ours_no", signal.SIGHUP),
+])
+def test_interrupted_run_leaves_the_earlier_result(clip, earlier, tmp_path, moment, signum):
+    ws = workspace(earlier, tmp_path)
+    before = snapshot(ws)
+    r = interrupt_when(command(clip), ws, moment, signum)
+    assert r.returncode == 128 + signum, r.stderr[-500:]
+    assert r.stderr.strip().splitlines()[-1] == \
+        f"replicate: stopped by {signal.Signals(signum).name}; no partial output was left"
+    assert snapshot(ws) == before                        # no temporary, the earlier result byte-identical
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_during_the_swap_waits_for_it(clip, earlier, tmp_path, signum):
+    ws = workspace(earlier, tmp_path)
+    old = json.loads((ws / "result" / "results.json").read_text())
+    r = interrupt_when(command(clip, "--quiet", prefix=SLOW_SWAP), ws, "swapping", signum)
+    assert r.returncode == 128 + signum, r.stderr
+    assert [p.name for p in ws.iterdir()] == ["result"]
+    new = json.loads((ws / "result" / "results.json").read_text())
+    assert new["seconds"] != old["seconds"]             # the new result, whole
+    assert {p.name for p in (ws / "result").iterdir()} == {p.name for p in earlier.iterdir()}
+
+
+def test_sigkill_leftovers_are_cleared_by_the_next_run(clip, earlier, tmp_path):
+    ws = workspace(earlier, tmp_path)
+    before = snapshot(ws)
+    r = interrupt_when(command(clip, "--quiet", prefix=SLOW_SWAP), ws, "swapping", signal.SIGKILL)
+    assert r.returncode == -signal.SIGKILL
+    # killed between the renames: no result in place, the earlier one aside, the new one unfinished
+    left = sorted(p.name for p in ws.iterdir())
+    assert [n.split("-")[:2] for n in left] == [[".result.replicate", "old"], [".result.replicate", "tmp"]], left
+    # the next run, even one that fails on its input, first puts the earlier result back
+    r = subprocess.run(command(clip, annotations=tmp_path / "nope"), cwd=ws, capture_output=True, text=True)
+    assert r.returncode == 2 and "nope: no such annotation folder" in r.stderr
+    assert snapshot(ws) == before
+    # killed while rendering: the partial folder is named after the output and cleared next time
+    r = interrupt_when(command(clip), ws, "rendering generated-ours", signal.SIGKILL)
+    assert any(p.name.startswith(".result.replicate-tmp-") for p in ws.iterdir())
+    r = subprocess.run(command(clip, annotations=tmp_path / "nope"), cwd=ws, capture_output=True, text=True)
+    assert r.returncode == 2
+    assert snapshot(ws) == before
