@@ -16,6 +16,7 @@ import numpy as np
 
 from replicate.behaviour import (VLMM, BehaviourModel, GroupModel, extract_subtrajectories,
                                  group_subtrajectories, segment)
+from replicate.behaviour.model import default_n_groups, default_p_min
 
 FPS = 25.0
 D = 14
@@ -64,13 +65,14 @@ def stages(Y, settings: BehaviourModel) -> tuple[dict, int]:
     t = {}
     seg, t["segment"] = timed(segment, Y, settings.n_neighbours, settings.every)
     pieces = seg.pieces()
+    K, p_min = default_n_groups(len(pieces)), default_p_min(len(pieces))
     sub, t["sub-trajectories"] = timed(extract_subtrajectories, Y, pieces, FPS, settings.n_samples)
-    grouping, t["grouping"] = timed(group_subtrajectories, sub.s.reshape(len(pieces), -1), settings.n_groups)
-    vectors = sub.vectors(settings.time_weight)
-    _, t["group models"] = timed(lambda: [GroupModel(settings.group_components).fit(vectors[grouping.labels == k])
-                                          for k in range(settings.n_groups)])
-    _, t["VLMM"] = timed(VLMM(settings.max_depth, settings.p_min, settings.epsilon, settings.divergence).fit,
-                         grouping.labels, n_labels=settings.n_groups)
+    grouping, t["grouping"] = timed(group_subtrajectories, sub.s.reshape(len(pieces), -1), K)
+    vectors = sub.vectors(settings._time_weight(Y, sub.delta))
+    _, t["group models"] = timed(lambda: [GroupModel(settings.group_components).fit(vectors[grouping.labels == k], Y.shape[1])
+                                          for k in range(K)])
+    _, t["VLMM"] = timed(VLMM(settings.max_depth, p_min, p_min, settings.divergence).fit,
+                         grouping.labels, n_labels=K)
     return t, len(pieces)
 
 
@@ -92,7 +94,7 @@ def main():
         rows.append(t)
         counts.append(n_pieces)
     names = list(rows[0])
-    print(f"BehaviourModel defaults: n_groups={settings.n_groups}, n_samples={settings.n_samples}, "
+    print(f"BehaviourModel defaults: n_groups from the data (12 from 60 pieces), n_samples={settings.n_samples}, "
           f"max_depth={settings.max_depth}; {D}-D trajectory at {FPS:g} fps; times in seconds")
     print(f"{'N':>7} {'pieces':>7} " + " ".join(f"{k:>16}" for k in names))
     for n, p, t in zip(args.sizes, counts, rows):
@@ -107,7 +109,7 @@ def main():
     X = sub.s.reshape(len(sub.s), -1)
     X = np.concatenate([X] * int(np.ceil(2000 / len(X))))[:2000]
     X = X + 1e-3 * np.random.default_rng(0).standard_normal(X.shape)    # no exact duplicates
-    _, t_group = timed(group_subtrajectories, X, settings.n_groups)
+    _, t_group = timed(group_subtrajectories, X, 12)
 
     fit20k = next((t["total fit"] for n, t in zip(args.sizes, rows) if n == 20000), None)
     sample20k = rows[-1]["sample 20000"]

@@ -10,7 +10,9 @@ ROOT = Path(__file__).resolve().parent.parent
 EXPECTED = ROOT / "tests" / "expected" / "table1.json"
 VIDEOS = (("no", "V1", None), ("expressions", "V2", None), ("dialog", "V3", 3000))
 KINDS = ("position", "speed")
-MODELS = ("ours", "ours_no_residuals", "ar2", "ceiling", "iid")
+#: The columns of each side of the table (scores against the training video, and held out).
+MODELS = {"training": ("ours", "ours_no_residuals", "ar2", "iid", "take2"),
+          "heldout": ("ours", "ours_no_residuals", "ar2", "iid", "replay")}
 
 
 def run(workdir: Path) -> dict:
@@ -36,11 +38,14 @@ def run(workdir: Path) -> dict:
 
 
 def table(results: dict) -> dict:
-    """The values CI checks: each cell's mean overlap, and the visual claims' measures."""
+    """The values CI checks: each cell's mean overlap (first seed), the visual claims' measures,
+    and the memorisation shares."""
     out = {}
     for s, r in results.items():
-        out[s] = {f"{m}_{k}": round(r["scores"][m][k]["mu"], 4) for m in MODELS for k in KINDS}
+        out[s] = {f"{side}_{m}_{k}": round(r["scores"][side][m][k]["mu"], 4)
+                  for side, models in MODELS.items() for m in models for k in KINDS}
         out[s].update({k: round(v, 3) for k, v in r["claims"].items()})
+        out[s].update({f"memorisation_{k}": round(v, 3) for k, v in r["memorisation"].items()})
     return out
 
 

@@ -136,7 +136,7 @@ def test_linear_residual_model_is_exact(model):
     # piece is w_i * e, with w falling linearly from 1 at its first frame to 0 at its (dropped)
     # last one
     with_res, labels = model.sample(2000, rng=4)
-    without, labels2 = model.sample(2000, rng=4, residuals=False)
+    without, labels2 = model.sample(2000, rng=4, junction="none")
     np.testing.assert_array_equal(labels, labels2)
     starts = np.r_[0, np.flatnonzero(labels[1:] != labels[:-1]) + 1]
     diff = with_res - without
@@ -151,7 +151,7 @@ def test_residuals_remove_the_jumps_at_junctions():
     Y, _ = behaviour_source(3000, seed=0, jitter=0.6)
     model = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(Y, FPS)
     at, within = junction_steps(*model.sample(5000, rng=0))
-    at_raw, within_raw = junction_steps(*model.sample(5000, rng=0, residuals=False))
+    at_raw, within_raw = junction_steps(*model.sample(5000, rng=0, junction="none"))
     # measured over 4 seeds: 0.6-1.0 and 5.2-5.8 times the median step within a piece
     assert np.median(at) < 1.5 * np.median(within)
     assert np.median(at_raw) > 3 * np.median(within_raw)
@@ -176,9 +176,9 @@ def test_determinism_and_save_load(model, tmp_path):
         meta = json.loads(str(z["__meta__"]))
         assert str(z["__kind__"]) == "BehaviourModel" and meta["params"]["n_groups"] == 5
     loaded = BehaviourModel.load(tmp_path / "behaviour")
-    for residuals in (True, False):
-        c, lc = loaded.sample(1000, rng=11, residuals=residuals)
-        d, ld = model.sample(1000, rng=11, residuals=residuals)
+    for junction in ("linear", "condition", "none"):
+        c, lc = loaded.sample(1000, rng=11, junction=junction)
+        d, ld = model.sample(1000, rng=11, junction=junction)
         np.testing.assert_array_equal(c, d)
         np.testing.assert_array_equal(lc, ld)
     np.testing.assert_array_equal(loaded.segmentation_.nodes, model.segmentation_.nodes)
@@ -217,3 +217,69 @@ def test_more_groups_than_pieces(source):
     Y = source[0][:300]
     with pytest.raises(ValueError, match=r"n_groups=200 exceeds the \d+ sub-trajectories found in 300 frames"):
         BehaviourModel(n_groups=200, n_neighbours=70).fit(Y, FPS)
+
+
+@pytest.mark.parametrize("scale", [0.01, 100.0])
+def test_the_units_of_the_trajectory_do_not_matter(source, scale):
+    """AAM parameter units are arbitrary: rescaling the trajectory rescales what is generated and
+    changes no score (mean shift, grouping and the timing weight work relative to the data)."""
+    from replicate.pipeline import fit_models, generate, score
+
+    Y = source[0]
+    base, scaled = fit_models(Y, FPS), fit_models(scale * Y, FPS)
+    assert scaled["behaviour"].time_weight_ == pytest.approx(scale * base["behaviour"].time_weight_)
+    assert scaled["behaviour"].n_groups_ == base["behaviour"].n_groups_
+    a, b = generate(base, Y, 1500, seed=3), generate(scaled, scale * Y, 1500, seed=3)
+    for m in ("ours", "ours_no_residuals", "ar2", "iid"):
+        np.testing.assert_allclose(b[m], scale * a[m], rtol=1e-6, atol=1e-9 * scale, err_msg=m)
+        sa, sb = score(Y, a[m]), score(scale * Y, b[m])
+        assert sb["position"].mu == pytest.approx(sa["position"].mu, abs=1e-9)
+        assert sb["speed"].mu == pytest.approx(sa["speed"].mu, abs=1e-9)
+
+
+def test_settings_come_from_the_data_and_the_paper_preset_stays():
+    from replicate.behaviour.model import PAPER, default_n_groups, default_p_min
+
+    assert [default_n_groups(n) for n in (1, 9, 10, 33, 59, 60, 2000)] == [1, 2, 2, 6, 11, 12, 12]
+    assert default_p_min(30) == pytest.approx(0.1) and default_p_min(5000) == 0.01
+    Y = behaviour_source(600, seed=2)[0]
+    fitted = BehaviourModel(n_neighbours=N_NEIGHBOURS // 3).fit(Y, FPS)
+    n = len(fitted.pieces_)
+    assert fitted.n_groups_ == default_n_groups(n) and fitted.vlmm_.p_min == pytest.approx(default_p_min(n))
+    paper = BehaviourModel(n_neighbours=N_NEIGHBOURS // 3, **{**PAPER, "n_groups": 5}).fit(Y, FPS)
+    assert paper.time_weight_ == 1.0 and paper.vlmm_.p_min == 0.01 and paper.n_groups_ == 5
+
+
+def test_an_unfitted_model_says_so():
+    with pytest.raises(ValueError, match="not fitted yet: call fit"):
+        BehaviourModel().sample(10)
+
+
+def test_held_out_scores_of_a_known_piecewise_process(source):
+    """Trained on one sample of the action process and scored against an independent one, our
+    model comes close to the agreement of the two samples, spreads as the data do, does not
+    copy, and beats AR(2) held out."""
+    from replicate.evaluation import evaluate
+
+    Y, take2 = source[0], behaviour_source(3000, seed=1)[0]
+    results, _, _ = evaluate(Y, FPS, reference=take2, n_seeds=3, n_groups=5, n_neighbours=N_NEIGHBOURS)
+    held, train = results["scores"]["heldout"], results["scores"]["training"]
+    assert results["heldout"] == {"kind": "second take", "train_frames": 3000, "heldout_frames": 3000}
+    assert held["ours"]["position"]["mean"] > train["take2"]["position"]["mean"] - 0.05
+    assert held["ours"]["position"]["mean"] > held["ar2"]["position"]["mean"] + 0.3
+    assert held["ours"]["position"]["p_vs_ar2"] < 0.05
+    np.testing.assert_allclose(results["dispersion"]["ours"], 1, atol=0.15)
+    assert results["memorisation"]["ours"] <= 2 * results["memorisation"]["reference"] + 0.01
+    assert results["groups"]["visited"] == 5 and results["memorisation"]["singleton_pieces"] == 0
+
+
+def test_held_out_without_a_second_take_splits_the_video(source):
+    from replicate.evaluation import evaluate
+
+    results, models, first = evaluate(source[0], FPS, n_seeds=2, n_groups=5, n_neighbours=N_NEIGHBOURS)
+    assert results["heldout"] == {"kind": "split", "train_frames": 1800, "heldout_frames": 1200}
+    assert set(results["scores"]["heldout"]) == {"ours", "ours_no_residuals", "ar2", "iid", "replay"}
+    assert "take2" not in results["scores"]["training"] and len(first["ours"]) == 3000
+    assert len(results["scores"]["training"]["ours"]["speed"]["mu_seeds"]) == 2
+    json_safe = __import__("json").dumps(results)
+    assert "NaN" not in json_safe

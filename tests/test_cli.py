@@ -42,7 +42,10 @@ def test_run_writes_everything(clip, tmp_path):
     assert r.returncode == 0, r.stderr
     results = json.loads((out / "results.json").read_text())
     assert results["frames"] == 317
-    assert results["scores"]["ours"]["position"]["mu"] > results["scores"]["ar2"]["position"]["mu"]
+    for side in ("training", "heldout"):                   # held out: the last 40%, models refitted
+        s = results["scores"][side]
+        assert s["ours"]["position"]["mean"] > s["ar2"]["position"]["mean"], side
+    assert results["heldout"] == {"kind": "split", "train_frames": 190, "heldout_frames": 127}
     for name in ("generated-ours.mp4", "generated-ar2.mp4", "trajectories.npz", "aam.npz", "behaviour.npz", "ar2.npz", ".replicate-output.json"):
         assert (out / name).is_file(), name
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result"]

@@ -94,3 +94,49 @@ def test_bad_input():
         split_vector(np.zeros(100), d=2, n_samples=50)
     with pytest.raises(ValueError, match="time_weight"):
         split_vector(np.zeros(150), d=2, n_samples=50, time_weight=0)
+
+
+def test_conditioned_pieces_start_at_the_point_with_the_gaussian_conditional():
+    """All modes kept: drawn given its first 2 coordinates, a vector starts there exactly and
+    the rest follows the conditional of the group's Gaussian (mean and covariance in closed form)."""
+    X, _, _ = low_rank_gaussian(4000, seed=3)
+    model = GroupModel(n_components=None).fit(X, start_dims=2)
+    m, Q, lam = model.mean_, model.pca_.components_, np.diag(model.b_var_)
+    S = Q.T @ lam @ Q                                      # the model's covariance, rank 3
+    x0 = m[:2] + np.array([1.0, -0.5])
+    v = model.sample(40000, rng=5, start=x0)
+    # exact up to the floor on the residual noise (1e-12 of the variance per coordinate: sd 1e-6)
+    np.testing.assert_allclose(v[:, :2], np.broadcast_to(x0, (len(v), 2)), atol=1e-5)
+    gain = S[2:, :2] @ np.linalg.inv(S[:2, :2])
+    np.testing.assert_allclose(v[:, 2:].mean(axis=0), m[2:] + gain @ (x0 - m[:2]), atol=0.05)
+    cond = S[2:, 2:] - gain @ S[:2, 2:]
+    assert np.linalg.norm(np.cov(v[:, 2:].T) - cond) / np.linalg.norm(cond) < 0.05
+
+
+def test_conditioning_with_unmodelled_residual_is_the_linear_gaussian_posterior():
+    """Modes dropped: the start is an observation of b with the residual as noise, and b's
+    posterior is the Schur complement of the joint Gaussian of (b, start)."""
+    X, _, _ = low_rank_gaussian(4000, seed=4)
+    X = X + 0.3 * np.random.default_rng(4).standard_normal(X.shape)
+    model = GroupModel(n_components=2).fit(X, start_dims=3)
+    lam, A = np.diag(model.b_var_), model.pca_.components_[:, :3].T
+    joint = np.block([[lam, lam @ A.T], [A @ lam, A @ lam @ A.T + model.start_residual_var_ * np.eye(3)]])
+    x0 = model.mean_[:3] + 0.5
+    y = x0 - model.mean_[:3] - A @ model.b_mean_
+    post_mean = model.b_mean_ + joint[:2, 2:] @ np.linalg.solve(joint[2:, 2:], y)
+    post_cov = joint[:2, :2] - joint[:2, 2:] @ np.linalg.solve(joint[2:, 2:], joint[2:, :2])
+    mean, chol = model.conditional(x0)
+    np.testing.assert_allclose(mean, post_mean, rtol=1e-9)
+    np.testing.assert_allclose(chol @ chol.T, post_cov, rtol=1e-9, atol=1e-12)
+    b = model.pca_.transform(model.sample(40000, rng=6, start=x0))
+    np.testing.assert_allclose(np.cov(b.T), post_cov, rtol=0.05, atol=1e-3)
+
+
+def test_a_start_unlike_any_member_does_not_blow_the_piece_up():
+    X, _, _ = low_rank_gaussian(2000, seed=5)
+    model = GroupModel(n_components=None).fit(X, start_dims=2)
+    far = model.mean_[:2] + 1e3
+    mean, _ = model.conditional(far)
+    z = (mean - model.b_mean_) / np.sqrt(model.b_var_)
+    assert np.linalg.norm(z) == pytest.approx(np.sqrt(3))     # held at the group's typical radius
+    assert np.abs(model.sample(2000, rng=7, start=far)).max() < 100

@@ -31,17 +31,20 @@ def test_values_match_the_recorded_expectations(results):
 
 
 def test_ours_beats_ar2_on_the_structured_videos(results):
+    """Held out and against the training video, significantly (paired test over pairs, seeds averaged)."""
     for video in ("no", "expressions"):
-        for kind in ("position", "speed"):
-            s = results[video]["scores"]
-            assert s["ours"][kind]["mu"] > s["ar2"][kind]["mu"], (video, kind)
-            assert s["ours"][kind]["p_vs_ar2"] < 0.05, (video, kind)
+        for side in ("training", "heldout"):
+            for kind in ("position", "speed"):
+                s = results[video]["scores"][side]
+                assert s["ours"][kind]["mean"] > s["ar2"][kind]["mean"], (video, side, kind)
+                assert s["ours"][kind]["p_vs_ar2"] < 0.05, (video, side, kind)
 
 
 def test_ours_stays_comparable_on_the_dialog(results):
-    s = results["dialog"]["scores"]
-    for kind in ("position", "speed"):
-        assert s["ours"][kind]["mu"] > s["ar2"][kind]["mu"] - 0.02, kind
+    """Held out: within 0.02 of AR(2) in position, and ahead in speed."""
+    s = results["dialog"]["scores"]["heldout"]
+    assert s["ours"]["position"]["mean"] > s["ar2"]["position"]["mean"] - 0.02
+    assert s["ours"]["speed"]["mean"] > s["ar2"]["speed"]["mean"]
 
 
 def test_without_residuals_the_junctions_jump(results):
@@ -49,16 +52,14 @@ def test_without_residuals_the_junctions_jump(results):
         assert r["claims"]["jump_ratio_no_residuals"] > r["claims"]["jump_ratio_ours"], video
 
 
-def test_the_ceiling_is_not_beaten_on_the_long_video(results):
-    """On the dialog another take is the ceiling. On V1 (317 frames) our model, which re-draws
-    pieces of the one training recording, overlaps it more than an independent take does; the
-    book reports this rather than the test hiding it."""
-    s = results["dialog"]["scores"]
-    for kind in ("position", "speed"):
-        assert s["ours"][kind]["mu"] <= s["ceiling"][kind]["mu"] + 0.01, kind
+def test_ours_does_not_copy_the_short_video(results):
+    """On V1 (317 frames) the share of our generated frames that lie on a training frame is at
+    most twice the share of an independent take's frames."""
+    m = results["no"]["memorisation"]
+    assert m["ours"] <= 2 * m["reference"] + 0.01
 
 
 def test_floor_has_no_dynamics(results):
     for video, r in results.items():
-        s = r["scores"]
+        s = r["scores"]["training"]
         assert s["iid"]["speed"]["mu"] < min(s["ours"]["speed"]["mu"], s["ar2"]["speed"]["mu"]), video

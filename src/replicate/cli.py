@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .behaviour.model import JUNCTIONS
 from .errors import InputError
 from .outputs import Interrupted, output_folder, prepare_output, raise_on_signals
 
@@ -76,10 +77,12 @@ def _check_video(args) -> int:
     from .video import VideoReader
 
     n = len(VideoReader(args.video))
-    need = min_frames(args.groups) if hasattr(args, "groups") else 2
+    groups = getattr(args, "groups", None)
+    need = min_frames(groups or 2) if hasattr(args, "groups") else 2
     if n < need:
         raise CLIError(f"{args.video}: {n} frame{'s' * (n != 1)}; modelling a video needs at least {need} "
-                       f"(3 x --groups + 1, with --groups {args.groups}): use a longer video or lower --groups"
+                       + (f"(3 x --groups + 1, with --groups {groups}): use a longer video or lower --groups"
+                          if groups else "(2 groups of sub-trajectories of 3 frames): use a longer video")
                        if hasattr(args, "groups") else f"{args.video}: {n} frame; tracking needs at least 2")
     return n
 
@@ -118,6 +121,7 @@ def _track(args, annotations):
 
 def cmd_run(args) -> None:
     from . import pipeline
+    from .evaluation import evaluate
     from .io import write_npz_atomic
 
     _check_video(args)
@@ -127,30 +131,29 @@ def cmd_run(args) -> None:
         fitter, tracked, fps, report = _track(args, _annotations(args, work))
         Y = tracked.c
         _log(args, f"tracked {len(Y)} frames ({report['global_searches']} global searches)")
-        models = pipeline.fit_models(Y, fps, n_groups=args.groups)
-        gen = pipeline.generate(models, Y, len(Y), args.seed)
-        scores = {m: pipeline.score(Y, gen[m]) for m in pipeline.MODELS}
-        table = {m: {k: {"mu": s[k].mu, "sigma": s[k].sigma} for k in ("position", "speed")}
-                 for m, s in scores.items()}
-        for k in ("position", "speed"):
-            table["ours"][k]["p_vs_ar2"] = pipeline.significance(scores["ours"][k], scores["ar2"][k])
+        results, models, gen = evaluate(Y, fps, n_seeds=args.seeds, seed=args.seed, junction=args.junction,
+                                        n_groups=args.groups)
         n_render = min(len(Y), max(1, round(args.seconds * fps)))
         size = _video_size(args.video)
         for m in ("ours", "ours_no_residuals", "ar2"):
             pipeline.render_trajectory(fitter, gen[m][:n_render], tracked.T.mean(axis=0), size,
                                        work / f"generated-{m}.mp4", fps, progress=not args.quiet)
-        write_npz_atomic(work / "trajectories.npz", dict(training=Y, fps=fps, **{m: gen[m] for m in pipeline.MODELS}))
+        write_npz_atomic(work / "trajectories.npz", dict(training=Y, fps=fps, labels=gen["labels"], starts=gen["starts"],
+                                                         **{m: gen[m] for m in pipeline.MODELS}))
         fitter.save(work / "aam")
         models["behaviour"].save(work / "behaviour")
         models["ar2"].save(work / "ar2")
         pipeline.write_results(work / "results.json", {
-            "video": str(args.video), "frames": len(Y), "fps": fps, "d": Y.shape[1],
-            "global_searches": report["global_searches"], "tracking": report, "scores": table,
-            "seconds": time.perf_counter() - t0})
-    for m in ("ours", "ar2"):
-        s = table[m]
-        print(f"{m:5s} position {s['position']['mu']:.3f} ± {s['position']['sigma']:.3f}   "
-              f"speed {s['speed']['mu']:.3f} ± {s['speed']['sigma']:.3f}")
+            "video": str(args.video), "tracking": report, **results, "seconds": time.perf_counter() - t0})
+    for side, title in (("training", "against the training video"), ("heldout", "held out")):
+        print(f"{title} ({results['heldout']['kind']})" if side == "heldout" else title)
+        for m in ("ours", "ar2"):
+            if m not in results["scores"][side]:
+                print(f"  {m:5s} -: {results['heldout']['note']}")
+                continue
+            s = results["scores"][side][m]
+            print(f"  {m:5s} position {s['position']['mean']:.3f} ± {s['position']['spread']:.3f}   "
+                  f"speed {s['speed']['mean']:.3f} ± {s['speed']['spread']:.3f}")
     print(f"results in {out}")
 
 
@@ -180,7 +183,8 @@ def cmd_report(args) -> None:
         name = Path(args.video).stem
         params = dict(video=str(Path(args.video).resolve()), annotations=str(Path(annotations).resolve()),
                       name=name, label=name, reference_video="", reference_annotations="",
-                      n_groups=args.groups, seed=args.seed, render_seconds=args.seconds,
+                      n_groups=args.groups, seed=args.seed, n_seeds=args.seeds, junction=args.junction,
+                      render_seconds=args.seconds,
                       index_base=args.index_base,
                       results_dir=str(work / "results"), static_dir=str(src / "_static"))
         _log(args, f"running {template.name} with papermill")
@@ -236,14 +240,14 @@ def cmd_fit(args) -> None:
     from .pipeline import load_trajectory, min_frames
 
     Y, fps = load_trajectory(_existing(args.trajectory))
-    need = min_frames(args.groups, Y.shape[1])
+    need = min_frames(args.groups or 2, Y.shape[1])
     if len(Y) < need:
         raise CLIError(f"{args.trajectory}: {len(Y)} frames; modelling {Y.shape[1]} parameters with --groups "
-                       f"{args.groups} needs at least {need}: lower --groups or track a longer video")
+                       f"{args.groups or 2} needs at least {need}: lower --groups or track a longer video")
     out = prepare_output(_npz(args.out), "fit", [_existing(args.trajectory)], kind="file", archive="BehaviourModel")
     model = BehaviourModel(n_groups=args.groups).fit(Y, fps)
     model.save(out)
-    print(f"{len(model.pieces_)} sub-trajectories in {args.groups} groups: {out}")
+    print(f"{len(model.pieces_)} sub-trajectories in {model.n_groups_} groups: {out}")
 
 
 def cmd_generate(args) -> None:
@@ -253,9 +257,9 @@ def cmd_generate(args) -> None:
     model = BehaviourModel.load(_existing(args.model))
     out = prepare_output(_npz(args.out), "generate", [_existing(args.model)], kind="file",
                          archive="GeneratedTrajectory")
-    Y, labels = model.sample(args.frames, rng=args.seed, residuals=not args.no_residuals)
-    save_trajectory(out, "GeneratedTrajectory", Y, model.fps_, arrays={"labels": labels},
-                    meta={"model": str(args.model), "seed": args.seed, "residuals": not args.no_residuals})
+    Y, labels, starts = model.sample_pieces(args.frames, rng=args.seed, junction=args.junction)
+    save_trajectory(out, "GeneratedTrajectory", Y, model.fps_, arrays={"labels": labels, "starts": starts},
+                    meta={"model": str(args.model), "seed": args.seed, "junction": args.junction})
     print(f"{args.frames} frames: {out}")
 
 
@@ -321,6 +325,16 @@ def _parser() -> argparse.ArgumentParser:
         s.add_argument("--index-base", type=int, default=0, choices=(0, 1),
                        help="the number naming the first frame in the .pts file names (0; 1 for 300-VW style)")
 
+    def groups(s):
+        s.add_argument("--groups", type=_at_least(1), default=None,
+                       help="K, the number of sub-trajectory groups (default: from the data, about 5 "
+                            "sub-trajectories a group, at most 12; the paper used 12)")
+
+    def junction(s):
+        s.add_argument("--junction", choices=JUNCTIONS, default="linear",
+                       help="how generated pieces meet: linear (the paper's residual model), condition "
+                            "(drawn given the previous end), none")
+
     def inputs(s):
         s.add_argument("video", help="the video file")
         g = s.add_mutually_exclusive_group(required=True)
@@ -330,8 +344,10 @@ def _parser() -> argparse.ArgumentParser:
         s.add_argument("--out", required=True, help="output folder: new, empty, or an earlier result of this "
                                                     "command (replaced whole at the end)")
         index_base(s)
-        s.add_argument("--groups", type=_at_least(1), default=12, help="K, the number of sub-trajectory groups (12)")
-        s.add_argument("--seed", type=_at_least(0), default=0, help="generation seed (>= 0; 0)")
+        groups(s)
+        s.add_argument("--seed", type=_at_least(0), default=0, help="the first generation seed (>= 0; 0)")
+        s.add_argument("--seeds", type=_at_least(1), default=5, help="generated trajectories per model (5)")
+        junction(s)
         s.add_argument("--seconds", type=_duration, default=60.0, help="length of the rendered videos (60)")
 
     inputs(add("run", cmd_run, "track, fit our model and AR(2), generate, score, render"))
@@ -349,12 +365,12 @@ def _parser() -> argparse.ArgumentParser:
     s = add("fit", cmd_fit, "fit our behaviour model to a trajectory")
     s.add_argument("trajectory", help="a .npz written by `replicate track`")
     s.add_argument("--out", required=True, help="model archive to write (.npz)")
-    s.add_argument("--groups", type=_at_least(1), default=12, help="K, the number of groups (12)")
+    groups(s)
     s = add("generate", cmd_generate, "sample a trajectory from a fitted behaviour model")
     s.add_argument("model", help="the archive written by `replicate fit`")
     s.add_argument("--frames", type=_at_least(1), required=True, help="frames to generate (>= 1)")
     s.add_argument("--seed", type=_at_least(0), default=0, help="generation seed (>= 0; 0)")
-    s.add_argument("--no-residuals", action="store_true", help="without the linear residual model")
+    junction(s)
     s.add_argument("--out", required=True, help="trajectory archive to write (.npz)")
     s = add("compare", cmd_compare, "Bhattacharyya overlaps of position and speed histograms")
     s.add_argument("reference", help="trajectory archive of the reference (from track)")

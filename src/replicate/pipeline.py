@@ -26,7 +26,7 @@ from .video import VideoReader, VideoWriter
 
 __all__ = ["GaussianIID", "track_video", "tracking_report", "save_trajectory", "load_trajectory",
            "load_tracked_fitter", "min_frames", "fit_models", "generate", "score", "significance",
-           "junction_jumps", "high_frequency_ratio", "swing_rate", "render_trajectory", "write_results",
+           "render_trajectory", "write_results",
            "MODELS"]
 
 #: The generators compared, in the order of the table's columns.
@@ -180,36 +180,41 @@ def min_frames(n_groups: int, d: int = 0) -> int:
     return max(2 * d + 3, 3 * n_groups + 1)
 
 
-def fit_models(Y: np.ndarray, fps: float, **behaviour_params) -> dict:
+def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, **behaviour_params) -> dict:
     """Our behaviour model, the AR(2) baseline and the i.i.d. floor, fitted to ``Y``.
 
     Parameters
     ----------
     Y : (n_frames, d) ndarray
     fps : float
+    require_stable_ar2 : bool
+        Refuse a trajectory whose AR(2) fit is unstable (its simulation would diverge); with
+        False, such a fit is left out of the result instead.
     **behaviour_params
         Passed to :class:`BehaviourModel` (``n_groups``, ``n_neighbours``, ``every``, ...).
 
     Returns
     -------
     dict
-        ``{"behaviour": BehaviourModel, "ar2": AR2Process, "iid": GaussianIID}``.
+        ``{"behaviour": BehaviourModel, "ar2": AR2Process, "iid": GaussianIID}`` (without
+        ``"ar2"`` when it is unstable and not required).
     """
     Y = np.asarray(Y, float)
-    k = behaviour_params.get("n_groups", BehaviourModel().n_groups)
+    k = behaviour_params.get("n_groups") or 2
     needed = min_frames(k, Y.shape[1])
     if len(Y) < needed:
         raise InputError(f"the trajectory has {len(Y)} frames; modelling it needs at least {needed} "
                          f"({k} groups of sub-trajectories of at least 3 frames, and 2d + 3 = "
                          f"{2 * Y.shape[1] + 3} for the AR(2) fit): use a longer video or fewer groups")
     ar = fit_ar2(Y)
-    if not ar.is_stable():
+    if not ar.is_stable() and require_stable_ar2:
         raise InputError(f"the AR(2) fit is unstable (spectral radius {ar.spectral_radius():.3f}); "
                          "its simulation would diverge: use a longer or smoother trajectory")
-    return {"behaviour": BehaviourModel(**behaviour_params).fit(Y, fps), "ar2": ar, "iid": GaussianIID(Y)}
+    models = {"behaviour": BehaviourModel(**behaviour_params).fit(Y, fps), "iid": GaussianIID(Y)}
+    return {**models, "ar2": ar} if ar.is_stable() else models
 
 
-def generate(models: dict, Y: np.ndarray, n_frames: int, seed: int) -> dict:
+def generate(models: dict, Y: np.ndarray, n_frames: int, seed: int, junction: str = "linear") -> dict:
     """One trajectory of ``n_frames`` from every generator, all from one seed.
 
     The AR process starts from the first two training points, as in the paper.
@@ -217,17 +222,19 @@ def generate(models: dict, Y: np.ndarray, n_frames: int, seed: int) -> dict:
     Returns
     -------
     dict
-        ``{name: (n_frames, d) ndarray}`` for :data:`MODELS`, and ``"labels"``: the group of
-        every frame of ours (the same for both residual settings: the same seed draws the same
-        labels and pieces).
+        ``{name: (n_frames, d) ndarray}`` for :data:`MODELS` (AR(2) only if fitted); ``"labels"``, the group of every
+        frame of ours, and ``"starts"``, the first frame of each of its pieces (the same for
+        ours without residuals: the same seed draws the same labels and pieces).
     """
     behaviour: BehaviourModel = models["behaviour"]
-    ours, labels = behaviour.sample(n_frames, rng=seed, residuals=True)
-    plain, _ = behaviour.sample(n_frames, rng=seed, residuals=False)
-    ar: AR2Process = models["ar2"]
-    return {"ours": ours, "ours_no_residuals": plain,
-            "ar2": ar.simulate(n_frames, rng=seed, initial=np.asarray(Y)[:2]),
-            "iid": models["iid"].simulate(n_frames, rng=seed), "labels": labels}
+    ours, labels, starts = behaviour.sample_pieces(n_frames, rng=seed, junction=junction)
+    plain, _, _ = behaviour.sample_pieces(n_frames, rng=seed, junction="none")
+    out = {"ours": ours, "ours_no_residuals": plain, "iid": models["iid"].simulate(n_frames, rng=seed),
+           "labels": labels, "starts": starts}
+    if "ar2" in models:
+        ar: AR2Process = models["ar2"]
+        out["ar2"] = ar.simulate(n_frames, rng=seed, initial=np.asarray(Y)[:2])
+    return out
 
 
 def score(Y: np.ndarray, generated: np.ndarray, pairs: str = "upper") -> dict:
@@ -239,29 +246,6 @@ def score(Y: np.ndarray, generated: np.ndarray, pairs: str = "upper") -> dict:
         ``{"position": Overlap, "speed": Overlap}`` (:func:`replicate.compare.compare`).
     """
     return compare(Y, generated, pairs=pairs)
-
-
-def junction_jumps(Y: np.ndarray, labels: np.ndarray) -> dict:
-    """Steps at the junctions between generated pieces against the steps inside them.
-
-    Parameters
-    ----------
-    Y : (n_frames, d) ndarray
-        A generated trajectory.
-    labels : (n_frames,) int ndarray
-        The piece label of every frame; a junction is a frame whose label differs from the
-        previous one (consecutive pieces of one group are not told apart, which only hides
-        junctions).
-
-    Returns
-    -------
-    dict
-        ``junction`` and ``within``: median step norms; ``ratio``: their quotient.
-    """
-    steps = np.linalg.norm(np.diff(Y, axis=0), axis=1)
-    at = np.diff(labels) != 0
-    junction, within = float(np.median(steps[at])), float(np.median(steps[~at]))
-    return {"junction": junction, "within": within, "ratio": junction / within}
 
 
 def render_trajectory(fitter: AAMFitter, Y: np.ndarray, T: np.ndarray, size: tuple[int, int], path,
@@ -316,42 +300,3 @@ def significance(ours, ar2) -> float:
     return float(paired_test(ours, ar2)[1])
 
 
-def high_frequency_ratio(Y: np.ndarray, reference: np.ndarray, fps: float, above: float = 5.0) -> float:
-    """Power of the acceleration above ``above`` Hz, relative to the reference's (all modes).
-
-    Values well above 1 mean jitter: frame-to-frame shaking that the original does not have.
-    """
-    from scipy.signal import welch
-
-    def power(X):
-        acc = np.diff(np.asarray(X, float), n=2, axis=0)
-        f, p = welch(acc, fs=fps, nperseg=min(256, len(acc)), axis=0)
-        return p[f >= above].sum()
-
-    return float(power(Y) / power(reference))
-
-
-def swing_rate(Y: np.ndarray, fps: float, mode: int = 0, reference: np.ndarray | None = None,
-               amplitude: float = 0.5) -> float:
-    """Completed swings (half cycles) per second in one mode: alternating extremes at least ``amplitude``
-    standard deviations (of ``reference``, default ``Y``) apart.
-
-    A head shake ("no") is a run of such swings in the mode that carries yaw; counting them
-    tells whether a generated video reproduces the gesture, not only its distribution.
-    """
-    x = np.asarray(Y, float)[:, mode]
-    ref = x if reference is None else np.asarray(reference, float)[:, mode]
-    step = amplitude * ref.std()
-    swings, state, extreme = 0, 0, x[0]          # state: +1 rising, -1 falling, 0 not yet moved
-    for v in x[1:]:                               # hysteresis: a turn counts once it exceeds `step`
-        if state >= 0 and v <= extreme - step:
-            swings += state == 1
-            state, extreme = -1, v
-        elif state <= 0 and v >= extreme + step:
-            swings += state == -1
-            state, extreme = 1, v
-        elif state == 1:
-            extreme = max(extreme, v)
-        elif state == -1:
-            extreme = min(extreme, v)
-    return swings / (len(x) / fps)

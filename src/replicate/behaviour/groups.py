@@ -34,6 +34,9 @@ class GroupModel:
         Mean of the members' parameters (0 up to rounding, since the PCA is centred).
     b_var_ : (n_modes,) ndarray
         Variance of the members' parameters (``ddof=1``).
+    start_residual_var_ : float
+        Mean squared error, per coordinate, of the members' first points as the kept modes
+        reproduce them: the noise ``σ²`` of conditioning on a start (:meth:`sample`).
     n_members_ : int
 
     Notes
@@ -49,8 +52,11 @@ class GroupModel:
     def __init__(self, n_components: int | float | None = 0.95):
         self.n_components = n_components
 
-    def fit(self, X) -> "GroupModel":
-        """Fit to the members' vectors ``X``, ``(n_members, n_features) ndarray``; returns self."""
+    def fit(self, X, start_dims: int | None = None) -> "GroupModel":
+        """Fit to the members' vectors ``X``, ``(n_members, n_features) ndarray``; returns self.
+
+        ``start_dims`` (the piece's ``d``) says which leading coordinates are its first point, for
+        the residual variance that conditioning on a start uses; None takes every coordinate."""
         X = np.asarray(X, dtype=float)
         if X.ndim != 2 or len(X) == 0 or X.shape[1] == 0:
             raise InputError(f"X must be a non-empty (n_members, n_features) array of [s; delta] "
@@ -62,6 +68,13 @@ class GroupModel:
         self.b_mean_ = b.mean(axis=0)
         self.b_var_ = b.var(axis=0, ddof=1) if len(X) > 1 else np.zeros(0)
         self.n_members_ = len(X)
+        # what the kept modes miss of the first points, per coordinate; floored so that the
+        # posterior is defined when the modes reproduce the members exactly
+        d = X.shape[1] if start_dims is None else int(start_dims)
+        err = (X - self.pca_.inverse_transform(b))[:, :d]
+        floor = 1e-12 * max(self.pca_.total_variance_ / X.shape[1], np.finfo(float).tiny)
+        self.start_residual_var_ = max(float(np.mean(err ** 2)), floor)
+        self._gain = None
         return self
 
     @property
@@ -69,25 +82,68 @@ class GroupModel:
         """Mean vector of the members, ``(n_features,) ndarray``."""
         return self.pca_.mean_
 
-    def sample(self, n: int | None = None, rng=None) -> np.ndarray:
-        """Draw vectors from the group's Gaussian.
+    def sample(self, n: int | None = None, rng=None, start=None) -> np.ndarray:
+        """Draw vectors from the group's Gaussian, or from it given the piece's first point.
 
         Parameters
         ----------
         n : int, optional
             Number of vectors; None draws one and drops the leading axis.
         rng : None, int or numpy.random.Generator
+        start : (d,) ndarray, optional
+            The first point ``s[0]`` the piece should have (the end of the previous piece).
+            ``b`` is then drawn from its posterior given ``start = m_0 + A b + r``, where ``A``
+            is the first point's rows of the modes and ``r`` the part of the first point the
+            kept modes do not model (isotropic, with the members' residual variance
+            :attr:`start_residual_var_`): mean ``μ + K (start - m_0 - A μ)`` and covariance
+            ``Λ - K A Λ`` with ``K = Λ Aᵀ (A Λ Aᵀ + σ² I)⁻¹``. The piece then starts within
+            about ``σ`` of ``start``; the caller closes what is left.
 
         Returns
         -------
         (n_features,) or (n, n_features) ndarray
             ``[s; δ]`` vectors, with δ still multiplied by the time weight; split them with
             :func:`split_vector`.
+
+        References
+        ----------
+        Bishop, *Pattern Recognition and Machine Learning*, section 2.3.3 (Bayes' theorem for
+        linear Gaussian models).
         """
         rng = np.random.default_rng(rng)
-        z = rng.standard_normal((1 if n is None else int(n), len(self.b_var_)))
-        v = self.pca_.inverse_transform(self.b_mean_ + z * np.sqrt(self.b_var_))
+        m = 1 if n is None else int(n)
+        if start is None or not len(self.b_var_):
+            z = rng.standard_normal((m, len(self.b_var_)))
+            v = self.pca_.inverse_transform(self.b_mean_ + z * np.sqrt(self.b_var_))
+        else:
+            mean, chol = self.conditional(start)
+            v = self.pca_.inverse_transform(mean + rng.standard_normal((m, len(mean))) @ chol.T)
         return v[0] if n is None else v
+
+    def conditional(self, start) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean ``(n_modes,)`` and Cholesky factor ``(n_modes, n_modes)`` of ``b`` given
+        the first point ``start`` (see :meth:`sample`)."""
+        start = np.asarray(start, float)
+        d = len(start)
+        if self._gain is None or self._gain[0].shape[1] != d:
+            lam = np.diag(self.b_var_)
+            A = self.pca_.components_[:, :d].T                                   # (d, n_modes)
+            S = A @ lam @ A.T + self.start_residual_var_ * np.eye(d)
+            K = np.linalg.solve(S, A @ lam).T                                    # (n_modes, d)
+            cov = lam - K @ A @ lam
+            cov = (cov + cov.T) / 2
+            w, V = np.linalg.eigh(cov)
+            self._gain = (K, A, V * np.sqrt(np.clip(w, 0, None)))
+        K, A, chol = self._gain
+        shift = K @ (start - self.pca_.mean_[:d] - A @ self.b_mean_)
+        # a start unlike any member's would extrapolate the piece far beyond its group: keep
+        # the posterior mean within the group's typical radius (sqrt(n_modes) standard
+        # deviations); the caller closes the rest of the gap
+        radius = np.linalg.norm(shift / np.sqrt(self.b_var_))
+        limit = np.sqrt(len(shift))
+        if radius > limit:
+            shift *= limit / radius
+        return self.b_mean_ + shift, chol
 
     def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
         """The fitted model as named arrays; distinct prefixes put many groups in one npz."""
@@ -95,6 +151,7 @@ class GroupModel:
         return {**self.pca_.to_arrays(prefix + "pca_"),
                 prefix + "b_mean": self.b_mean_, prefix + "b_var": self.b_var_,
                 prefix + "n_members": np.array(self.n_members_),
+                prefix + "start_residual_var": np.array(self.start_residual_var_),
                 # None is stored as NaN; an int stays an int array, a fraction a float one
                 prefix + "n_components": np.array(np.nan if nc is None else nc)}
 
@@ -110,6 +167,8 @@ class GroupModel:
         model.b_mean_ = np.asarray(arrays[prefix + "b_mean"], float)
         model.b_var_ = np.asarray(arrays[prefix + "b_var"], float)
         model.n_members_ = int(arrays[prefix + "n_members"])
+        model.start_residual_var_ = float(arrays[prefix + "start_residual_var"])
+        model._gain = None
         return model
 
 

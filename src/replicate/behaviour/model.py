@@ -15,9 +15,39 @@ from .segmentation import Segmentation, segment
 from .subtrajectory import extract_subtrajectories, piece_to_frames
 from .vlmm import VLMM
 
-__all__ = ["BehaviourModel"]
+__all__ = ["BehaviourModel", "JUNCTIONS", "PAPER", "default_n_groups", "default_p_min"]
 
 _KIND = "BehaviourModel"
+#: Pieces per group that the data-driven ``K`` aims at (:func:`default_n_groups`).
+MEMBERS_PER_GROUP = 5
+#: Occurrences a VLMM context needs before it is kept (:func:`default_p_min`).
+MIN_CONTEXT_COUNT = 3
+#: The timings' spread in the group vectors, relative to the trajectory's spread. The paper's raw
+#: seconds (weight 1) come to 0.01-0.04 of the ratio on the AAM parameters of the book's videos;
+#: a tenth keeps timings as minor as the paper has them (held-out scores change within the seed
+#: spread between 0.05 and 0.25; a timing as heavy as a point, 1, lowers the speed overlap of
+#: the recovery test from 0.83 to 0.76) while making the model independent of the units.
+TIME_SCALE = 0.1
+#: The paper's fixed settings, and the raw timings of its sub-trajectory vectors.
+PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0}
+#: How generated pieces meet (see :meth:`BehaviourModel.sample`).
+JUNCTIONS = ("condition", "linear", "none")
+
+
+def default_n_groups(n_pieces: int) -> int:
+    """``K`` from the data: about :data:`MEMBERS_PER_GROUP` pieces a group, between 2 and 12.
+
+    With the paper's fixed 12 groups a 317-frame video (about 30 pieces) has mostly one-member
+    groups, which can only replay their member; 12 is kept as the ceiling (the paper's value,
+    reached from about 100 pieces, some 1000 frames of talking).
+    """
+    return int(np.clip(n_pieces // MEMBERS_PER_GROUP, min(2, n_pieces), 12))
+
+
+def default_p_min(n_labels: int) -> float:
+    """The VLMM's ``P_min`` (and ``ε``) from the data: a context must have been seen
+    :data:`MIN_CONTEXT_COUNT` times, and never less often than the paper's 0.01."""
+    return max(0.01, MIN_CONTEXT_COUNT / max(n_labels, 1))
 
 
 def _check_input(Y, fps, lengths) -> tuple[np.ndarray, float, np.ndarray]:
@@ -63,9 +93,12 @@ class BehaviourModel:
         Mean shift's ``n`` and ``m``; defaults as in :func:`replicate.behaviour.segmentation.segment`.
     n_samples : int, default 50
         Points per resampled piece (the thesis' 50).
-    time_weight : float, default 1.0
+    time_weight : float, optional
         Multiplies the timings (seconds) in the group vectors; see
-        :meth:`replicate.behaviour.subtrajectory.SubTrajectories.vectors`.
+        :meth:`replicate.behaviour.subtrajectory.SubTrajectories.vectors`. Default: relative to
+        the data, the trajectory's spread over the timings' spread (:attr:`time_weight_`), so
+        that the model does not depend on the units of the parameters. The paper's raw
+        concatenation is ``time_weight=1``.
     group_components : int or float, default 0.95
         Modes kept by each group's PCA (see :class:`replicate.behaviour.groups.GroupModel`).
     max_depth, p_min, epsilon, divergence, gamma_min :
@@ -88,6 +121,8 @@ class BehaviourModel:
     groups_ : list of GroupModel
         One per group, fitted on its members' ``[s; δ]`` vectors.
     vlmm_ : VLMM
+    time_weight_ : float
+        The timing weight used.
     fps_ : float
     d_ : int
         Number of parameters per frame.
@@ -98,9 +133,9 @@ class BehaviourModel:
     D. Ron, Y. Singer and N. Tishby, "The power of amnesia", Machine Learning 25, 1996.
     """
 
-    def __init__(self, n_groups: int = 12, n_neighbours: int | None = None, every: int | None = None,
-                 n_samples: int = 50, time_weight: float = 1.0, group_components: int | float = 0.95,
-                 max_depth: int = 4, p_min: float = 0.01, epsilon: float = 0.01,
+    def __init__(self, n_groups: int | None = None, n_neighbours: int | None = None, every: int | None = None,
+                 n_samples: int = 50, time_weight: float | None = None, group_components: int | float = 0.95,
+                 max_depth: int = 4, p_min: float | None = None, epsilon: float | None = None,
                  divergence: str = "matusita", gamma_min: float = 0.0):
         self.n_groups = n_groups
         self.n_neighbours = n_neighbours
@@ -144,9 +179,9 @@ class BehaviourModel:
             pieces.
         """
         Y, fps, lengths = _check_input(Y, fps, lengths)
-        K = int(self.n_groups)
-        if K < 1:
+        if self.n_groups is not None and int(self.n_groups) < 1:
             raise InputError(f"n_groups={self.n_groups} must be at least 1")
+        K = 1 if self.n_groups is None else int(self.n_groups)
         # K pieces need K + 1 nodes on distinct frames
         if len(Y) < K + 1:
             raise InputError(f"Y has {len(Y)} frames; at least n_groups + 1 = {K + 1} are needed "
@@ -155,75 +190,111 @@ class BehaviourModel:
         seq = np.repeat(np.arange(len(lengths)), lengths)
         pieces = seg.pieces()
         pieces = pieces[seq[pieces[:, 0]] == seq[pieces[:, 1]]]
-        if len(pieces) < K:
+        K = default_n_groups(len(pieces)) if self.n_groups is None else K
+        if len(pieces) < max(K, 1):
             raise InputError(f"n_groups={K} exceeds the {len(pieces)} sub-trajectories found in "
                              f"{len(Y)} frames; lower n_groups to at most {len(pieces)}, lower "
                              "n_neighbours (more nodes), or pass a longer trajectory")
+        p_min = default_p_min(len(pieces)) if self.p_min is None else self.p_min
+        epsilon = default_p_min(len(pieces)) if self.epsilon is None else self.epsilon
         sub = extract_subtrajectories(Y, pieces, fps, self.n_samples)
         grouping = group_subtrajectories(sub.s.reshape(len(pieces), -1), K)
-        vectors = sub.vectors(self.time_weight)
-        groups = [GroupModel(self.group_components).fit(vectors[grouping.labels == k]) for k in range(K)]
+        self.time_weight_ = self._time_weight(Y, sub.delta)
+        vectors = sub.vectors(self.time_weight_)
+        groups = [GroupModel(self.group_components).fit(vectors[grouping.labels == k], start_dims=Y.shape[1])
+                  for k in range(K)]
         # a run of labels ends where the next piece does not start at this one's end node
         breaks = np.flatnonzero(pieces[1:, 0] != pieces[:-1, 1]) + 1
         label_lengths = np.diff(np.r_[0, breaks, len(pieces)])
-        vlmm = VLMM(self.max_depth, self.p_min, self.epsilon, self.divergence,
+        vlmm = VLMM(self.max_depth, p_min, epsilon, self.divergence,
                     self.gamma_min).fit(grouping.labels, label_lengths, n_labels=K)
         self.segmentation_, self.pieces_, self.grouping_ = seg, pieces, grouping
         self.labels_, self.label_lengths_ = grouping.labels, label_lengths
         self.groups_, self.vlmm_ = groups, vlmm
-        self.fps_, self.d_ = fps, Y.shape[1]
+        self.fps_, self.d_, self.n_groups_ = fps, Y.shape[1], K
         return self
 
-    def sample(self, n_frames: int, rng=None, residuals: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """Generate a new trajectory.
+    def _time_weight(self, Y: np.ndarray, delta: np.ndarray) -> float:
+        """The weight of the timings in the group vectors: ``time_weight`` if given, else
+        :data:`TIME_SCALE` times the ratio of the trajectory's spread (RMS distance of its frames
+        to their mean) to the timings' spread, the same whatever the units of the parameters."""
+        if self.time_weight is not None:
+            return float(self.time_weight)
+        spread = np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1).mean())
+        timing = delta.std()
+        return float(TIME_SCALE * spread / timing) if spread > 0 and timing > 0 else 1.0
+
+    def sample(self, n_frames: int, rng=None, junction: str = "linear") -> tuple[np.ndarray, np.ndarray]:
+        """Generate a new trajectory: :meth:`sample_pieces` without the pieces' start frames."""
+        Y, labels, _ = self.sample_pieces(n_frames, rng, junction)
+        return Y, labels
+
+    def sample_pieces(self, n_frames: int, rng=None, junction: str = "linear") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Generate a new trajectory, and say where each generated piece starts.
 
         Each step draws a group label from the VLMM given the labels so far (the first from its
-        root), draws a ``[s; δ]`` vector from that group, and resamples it at frame times. With
-        ``residuals``, the linear residual model adds ``w_i·e`` to frame ``i`` of the new piece,
-        where ``e`` is the previous piece's last point minus the new piece's first point and
-        ``w_i`` falls linearly in time from 1 at the first frame to 0 at the last: the piece
-        starts where the previous one ended and keeps its own end. Consecutive pieces share
-        their junction frame; the previous piece's copy is dropped, so without residuals the
-        trajectory jumps there (the paper's Figure 4(b)).
+        root), draws a ``[s; δ]`` vector from that group, and resamples it at frame times.
+        Consecutive pieces share their junction frame; the previous piece's copy is dropped.
+        How a piece meets the previous one's end ``e`` is ``junction``:
+
+        - ``"linear"`` (default): the paper's linear residual model adds ``w_i (e - x_0)`` to
+          frame ``i`` of the piece, ``w_i`` falling linearly in time from 1 at its first frame
+          to 0 at its last: the piece starts at ``e`` and keeps its own end.
+        - ``"condition"``: the piece is drawn from its group's Gaussian given that it
+          starts at ``e`` (:meth:`GroupModel.sample` with ``start``), so it starts there as its
+          group's members that start near ``e`` do; the small remainder (what the group's kept
+          modes cannot reach) is closed linearly. On the book's videos it meets the end as
+          smoothly but scores lower in position than ``"linear"`` (Interpretations page).
+        - ``"none"``: pieces are laid end to end as drawn, and the trajectory jumps at each
+          junction (the paper's Figure 4(b)).
 
         Parameters
         ----------
         n_frames : int
             Length of the trajectory.
         rng : None, int or numpy.random.Generator
-        residuals : bool
-            Apply the linear residual model.
+        junction : {"condition", "linear", "none"}
 
         Returns
         -------
         Y : (n_frames, n_params) ndarray
         labels : (n_frames,) int ndarray
             Group of the piece each frame belongs to.
+        starts : (n_pieces,) int ndarray
+            The frame where each piece starts (0 first); consecutive pieces of one group are
+            told apart here, not in ``labels``.
 
         References
         ----------
         Bettinger & Cootes (2004), section 3.6; METHOD section 7.
         """
+        if not hasattr(self, "groups_"):
+            raise InputError("this BehaviourModel is not fitted yet: call fit(Y, fps) first")
         if int(n_frames) != n_frames or n_frames < 0:
             raise InputError(f"n_frames={n_frames} must be a non-negative integer")
+        if junction not in JUNCTIONS:
+            raise InputError(f"junction={junction!r} must be one of {JUNCTIONS}")
         rng = np.random.default_rng(rng)
         n_frames, d = int(n_frames), self.d_
-        frames, labels, history = [], [], []
+        frames, labels, history, starts = [], [], [], []
         total, end = 0, None
         while total < n_frames:
+            starts.append(total)
             k = self.vlmm_.next_label(history, rng)
             history.append(k)
-            s, delta = split_vector(self.groups_[k].sample(rng=rng), d, self.n_samples, self.time_weight)
+            start = end if junction == "condition" else None
+            v = self.groups_[k].sample(rng=rng, start=start)
+            s, delta = split_vector(v, d, self.n_samples, self.time_weight_)
             piece = piece_to_frames(s, delta, self.fps_)
-            if residuals and end is not None:
+            if junction != "none" and end is not None:
                 piece = piece + np.linspace(1.0, 0.0, len(piece))[:, None] * (end - piece[0])
             end = piece[-1]
             frames.append(piece[:-1])
             labels.append(np.full(len(piece) - 1, k))
             total += len(piece) - 1
         if not frames:
-            return np.zeros((0, d)), np.zeros(0, int)
-        return np.concatenate(frames)[:n_frames], np.concatenate(labels)[:n_frames]
+            return np.zeros((0, d)), np.zeros(0, int), np.zeros(0, int)
+        return np.concatenate(frames)[:n_frames], np.concatenate(labels)[:n_frames], np.array(starts)
 
     def save(self, path: str | os.PathLike):
         """Save as one ``path.npz`` archive (segmentation, labels and every group's arrays, with the
@@ -236,7 +307,7 @@ class BehaviourModel:
                       merges=self.grouping_.merges, group_variances=self.grouping_.variances)
         for k, g in enumerate(self.groups_):
             arrays.update(g.to_arrays(f"group{k}_"))
-        meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_,
+        meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_, "time_weight": self.time_weight_,
                 "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
                 "vlmm": self.vlmm_.to_dict()}
         return save_model(path, _KIND, arrays, meta)
@@ -256,5 +327,5 @@ class BehaviourModel:
         model.grouping_ = GroupingResult(arrays["labels"], arrays["merges"], arrays["group_variances"])
         model.groups_ = [GroupModel.from_arrays(arrays, f"group{k}_") for k in range(len(model.grouping_.variances))]
         model.vlmm_ = VLMM.from_dict(meta["vlmm"])
-        model.fps_, model.d_ = float(meta["fps"]), int(meta["d"])
+        model.fps_, model.d_, model.time_weight_ = float(meta["fps"]), int(meta["d"]), float(meta["time_weight"])
         return model

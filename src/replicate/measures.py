@@ -1,0 +1,127 @@
+"""Measures of generated behaviour beyond the overlaps: junctions, jitter, gestures, copying, spread.
+
+Each takes plain ``(n_frames, d)`` trajectories. They back the book's "visual claims" and the
+held-out evidence: whether generated pieces meet smoothly (:func:`junction_jumps`), shake
+(:func:`high_frequency_ratio`), reproduce a gesture (:func:`swing_rate`), copy the training
+recording (:func:`memorisation`), and spread as the data do (:func:`dispersion`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["junction_jumps", "high_frequency_ratio", "swing_rate", "memorisation", "dispersion",
+           "spread"]
+
+
+def spread(Y: np.ndarray) -> float:
+    """RMS distance of the frames of ``Y`` to their mean: the trajectory's scale, in its units."""
+    Y = np.asarray(Y, float)
+    return float(np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1).mean()))
+
+
+def junction_jumps(Y: np.ndarray, starts: np.ndarray) -> dict:
+    """Steps at the junctions between generated pieces against the steps inside them.
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+        A generated trajectory.
+    starts : (n_pieces,) int ndarray
+        The first frame of each piece (``BehaviourModel.sample_pieces``); the step into frame
+        ``starts[i] > 0`` crosses a junction.
+
+    Returns
+    -------
+    dict
+        ``junction`` and ``within``: median step norms; ``ratio``: their quotient (about 1 for
+        smooth junctions; NaN without a junction).
+    """
+    Y = np.asarray(Y, float)
+    steps = np.linalg.norm(np.diff(Y, axis=0), axis=1)
+    at = np.zeros(len(steps), bool)
+    starts = np.asarray(starts, int)
+    at[starts[(starts > 0) & (starts < len(Y))] - 1] = True
+    if not at.any() or at.all():
+        return {"junction": float("nan"), "within": float("nan"), "ratio": float("nan")}
+    junction, within = float(np.median(steps[at])), float(np.median(steps[~at]))
+    return {"junction": junction, "within": within, "ratio": junction / within}
+
+
+def high_frequency_ratio(Y: np.ndarray, reference: np.ndarray, fps: float, above: float = 5.0) -> float:
+    """Power of the acceleration above ``above`` Hz, relative to the reference's (all modes).
+
+    Values well above 1 mean jitter: frame-to-frame shaking that the original does not have.
+    """
+    from scipy.signal import welch
+
+    def power(X):
+        acc = np.diff(np.asarray(X, float), n=2, axis=0)
+        f, p = welch(acc, fs=fps, nperseg=min(256, len(acc)), axis=0)
+        return p[f >= above].sum()
+
+    return float(power(Y) / power(reference))
+
+
+def swing_rate(Y: np.ndarray, fps: float, mode: int = 0, reference: np.ndarray | None = None,
+               amplitude: float = 0.5) -> float:
+    """Completed swings (half cycles) per second in one mode: alternating extremes at least ``amplitude``
+    standard deviations (of ``reference``, default ``Y``) apart.
+
+    A head shake ("no") is a run of such swings in the mode that carries yaw; counting them
+    tells whether a generated video reproduces the gesture, not only its distribution.
+    """
+    x = np.asarray(Y, float)[:, mode]
+    ref = x if reference is None else np.asarray(reference, float)[:, mode]
+    step = amplitude * ref.std()
+    swings, state, extreme = 0, 0, x[0]          # state: +1 rising, -1 falling, 0 not yet moved
+    for v in x[1:]:                               # hysteresis: a turn counts once it exceeds `step`
+        if state >= 0 and v <= extreme - step:
+            swings += state == 1
+            state, extreme = -1, v
+        elif state <= 0 and v >= extreme + step:
+            swings += state == -1
+            state, extreme = 1, v
+        elif state == 1:
+            extreme = max(extreme, v)
+        elif state == -1:
+            extreme = min(extreme, v)
+    return swings / (len(x) / fps)
+
+
+def memorisation(Y: np.ndarray, training: np.ndarray, radius: float = 0.05) -> float:
+    """Share of the frames of ``Y`` lying within ``radius`` times the training spread of some
+    training frame.
+
+    A generator that replays its recording scores near 1; an independent sample of the same
+    behaviour scores what chance gives at that radius (its value is the reference).
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+    training : (n_training, d) ndarray
+    radius : float
+        Relative to :func:`spread` of ``training`` (0.05: a twentieth of the data's RMS spread).
+
+    Returns
+    -------
+    float in [0, 1]
+    """
+    from scipy.spatial import cKDTree
+
+    training = np.asarray(training, float)
+    dist, _ = cKDTree(training).query(np.asarray(Y, float), k=1)
+    return float(np.mean(dist <= radius * spread(training)))
+
+
+def dispersion(Y: np.ndarray, training: np.ndarray, modes: int = 6) -> np.ndarray:
+    """Per-mode ratio of the standard deviation of ``Y`` to that of ``training``.
+
+    Returns
+    -------
+    (min(modes, d),) ndarray
+        1 where the generated behaviour spreads as the data do; under 1, it is too tame.
+    """
+    Y, training = np.asarray(Y, float), np.asarray(training, float)
+    k = min(modes, Y.shape[1])
+    return Y[:, :k].std(axis=0) / training[:, :k].std(axis=0)
