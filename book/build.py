@@ -53,6 +53,12 @@ SKIP_NAMES = {"build.py", "check_html.py", "__pycache__", ".ipynb_checkpoints"}
 #: ``book/video_<scenario>.ipynb``; a reader reruns the same template on their own video.
 TEMPLATE = BOOK / "behaviour_video.ipynb"
 VIDEOS = (("no", "V1"), ("expressions", "V2"), ("dialog", "V3"))
+#: The real talking-face clips (``../shared/data/real``, MIT licence), annotated by dlib and run
+#: through the same template as real-footage rows of Table 1; ``--real-dir ""`` leaves them out.
+REAL_DIR = ROOT.parent / "shared" / "data" / "real"
+REAL_VIDEOS = (("cap12_edit", "R1"), ("cap13_edit2", "R2"))
+#: dlib-annotated frames per real clip (at most a third of its frames).
+REAL_ANNOTATED = 150
 
 
 def retitle(notebook: Path, title: str) -> None:
@@ -64,6 +70,37 @@ def retitle(notebook: Path, title: str) -> None:
     lines = first.source.split("\n")
     first.source = "\n".join([f"# {title}"] + lines[1:])
     nbformat.write(nb, notebook)
+
+
+def annotate_real(video: Path, folder: Path) -> Path:
+    """dlib's landmarks on :data:`REAL_ANNOTATED` frames of a real clip, kept between builds."""
+    from replicate.annotate import annotate_video
+    from replicate.outputs import MARKER
+
+    if not (folder / MARKER).is_file():
+        t = time.perf_counter()
+        annotate_video(video, folder, count=REAL_ANNOTATED, progress=False)
+        log(f"dlib annotated {video.name} into {folder} ({time.perf_counter() - t:.1f} s)")
+    return folder
+
+
+def real_runs(src: Path, real_dir: Path | None, out: Path, book_params: dict) -> list[tuple[Path, dict]]:
+    """Runs of the per-video template on the real clips that are present; a page saying what is
+    missing stands in for each absent one, so the table of contents holds either way."""
+    runs = []
+    for name, label in REAL_VIDEOS:
+        video = real_dir / f"{name}.mp4" if real_dir else None
+        page = src / "book" / f"video_{name}.ipynb"
+        if video is None or not video.is_file():
+            page.with_suffix(".md").write_text(
+                f"# {label}: {name}\n\nThe real clip `{name}.mp4` was not found "
+                f"({'no --real-dir given' if video is None else video}), so this build has no real-footage row "
+                "for it. The clips live in `../shared/data/real/` beside a checkout.\n")
+            continue
+        ann = annotate_real(video, out / "real" / name / "annotations")
+        runs.append((page, dict(book_params, video=str(video), annotations=str(ann), name=name, label=label,
+                                reference_video="", reference_annotations="")))
+    return runs
 
 
 def template_runs(src: Path, data_dir: Path, book_params: dict) -> list[tuple[Path, dict]]:
@@ -193,6 +230,8 @@ def main(argv=None) -> int:
                     help="folder of the synthetic data (passed to notebooks as data_dir)")
     ap.add_argument("-p", "--parameter", nargs=2, action="append", default=[], metavar=("NAME", "VALUE"),
                     help="extra notebook parameter (YAML value), passed to notebooks that declare it")
+    ap.add_argument("--real-dir", default=str(REAL_DIR) if REAL_DIR.is_dir() else "",
+                    help="folder of the real clips (default ../shared/data/real when present; '' for none)")
     ap.add_argument("--no-html", action="store_true", help="stage and execute only")
     ap.add_argument("--output-root", default=str(ROOT),
                     help="folder under which _build/ is written (default: the repo; tests use a temporary one)")
@@ -214,7 +253,9 @@ def main(argv=None) -> int:
         check_toc(notebooks)
         log(f"staged sources in {src} ({time.perf_counter() - t:.1f} s)")
         for nb in notebooks:
-            runs = template_runs(src, data_dir, book_params) if nb == TEMPLATE else [(src / nb.relative_to(ROOT), book_params)]
+            runs = (template_runs(src, data_dir, book_params)
+                    + real_runs(src, Path(args.real_dir).resolve() if args.real_dir else None, out, book_params)
+                    if nb == TEMPLATE else [(src / nb.relative_to(ROOT), book_params)])
             for target, params in runs:
                 t = time.perf_counter()
                 run_notebook(nb, target, params)

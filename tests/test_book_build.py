@@ -8,6 +8,7 @@ from pathlib import Path
 from data_synth.generate import render_sequence
 
 ROOT = Path(__file__).resolve().parent.parent
+REAL = ROOT.parent / "shared" / "data" / "real"
 SIZES = {"no": 317, "expressions": 400, "dialog": 600}
 
 
@@ -22,6 +23,9 @@ def test_book_builds_strictly(tmp_path):
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     html = tmp_path / "_build" / "html" / "book"
     for page in ("synthetic_faces", "appearance_model", "table1", "video_no", "video_expressions",
-                 "video_dialog", "interpretations"):
+                 "video_dialog", "real_footage", "video_cap12_edit", "video_cap13_edit2", "interpretations"):
         assert (html / f"{page}.html").is_file(), page
     assert "V3: dialog" in (html / "video_dialog.html").read_text()
+    # the real clips run through the same page, annotated by dlib, where ../shared has them
+    real = (html / "video_cap13_edit2.html").read_text()
+    assert ("R2: cap13_edit2" in real and "Held out" in real) if REAL.is_dir() else "was not found" in real

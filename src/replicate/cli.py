@@ -78,11 +78,11 @@ def _check_video(args) -> int:
 
     n = len(VideoReader(args.video))
     groups = getattr(args, "groups", None)
-    need = min_frames(groups or 2) if hasattr(args, "groups") else 2
+    need = min_frames(groups) if hasattr(args, "groups") else 2
     if n < need:
         raise CLIError(f"{args.video}: {n} frame{'s' * (n != 1)}; modelling a video needs at least {need} "
                        + (f"(3 x --groups + 1, with --groups {groups}): use a longer video or lower --groups"
-                          if groups else "(2 groups of sub-trajectories of 3 frames): use a longer video")
+                          if groups else "(2 groups of 5 sub-trajectories of 3 frames or more): use a longer video")
                        if hasattr(args, "groups") else f"{args.video}: {n} frame; tracking needs at least 2")
     return n
 
@@ -240,10 +240,11 @@ def cmd_fit(args) -> None:
     from .pipeline import load_trajectory, min_frames
 
     Y, fps = load_trajectory(_existing(args.trajectory))
-    need = min_frames(args.groups or 2, Y.shape[1])
+    need = min_frames(args.groups, Y.shape[1])
     if len(Y) < need:
-        raise CLIError(f"{args.trajectory}: {len(Y)} frames; modelling {Y.shape[1]} parameters with --groups "
-                       f"{args.groups or 2} needs at least {need}: lower --groups or track a longer video")
+        raise CLIError(f"{args.trajectory}: {len(Y)} frames; modelling {Y.shape[1]} parameters"
+                       + (f" with --groups {args.groups}" if args.groups else "")
+                       + f" needs at least {need}: lower --groups or track a longer video")
     out = prepare_output(_npz(args.out), "fit", [_existing(args.trajectory)], kind="file", archive="BehaviourModel")
     model = BehaviourModel(n_groups=args.groups).fit(Y, fps)
     model.save(out)

@@ -119,7 +119,8 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
           :data:`replicate.pipeline.MODELS`, plus ``take2`` on the training side (where there
           is a second take) and ``replay`` on the held-out side (the training recording);
         - ``claims``: junction/within step ratios (``jump_ratio_ours``,
-          ``jump_ratio_no_residuals``), jitter (``jitter_ours``, ``jitter_ar2``: acceleration
+          ``jump_ratio_no_residuals``, and ``jump_ratio_training``: the training trajectory's own
+          step into its node frames against its other steps, the level to compare with), jitter (``jitter_ours``, ``jitter_ar2``: acceleration
           power above 5 Hz against the training's) and swings per second (``swings_*``), all on
           the first seed;
         - ``memorisation``: share of generated frames within 0.05 training spreads of a training
@@ -175,6 +176,7 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
         "heldout": heldout,
         "scores": {side: _table(s) for side, s in scores.items()},
         "claims": {
+            "jump_ratio_training": measures.junction_jumps(Y, bm.pieces_[:, 0])["ratio"],
             "jump_ratio_ours": measures.junction_jumps(first["ours"], first["starts"])["ratio"],
             "jump_ratio_no_residuals": measures.junction_jumps(first["ours_no_residuals"], first["starts"])["ratio"],
             "jitter_ours": measures.high_frequency_ratio(first["ours"], Y, fps),

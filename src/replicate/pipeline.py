@@ -171,13 +171,17 @@ def load_tracked_fitter(path) -> AAMFitter:
         {k[4:]: v for k, v in arrays.items() if k.startswith("aam.")}, meta["aam"]))
 
 
-def min_frames(n_groups: int, d: int = 0) -> int:
+def min_frames(n_groups: int | None = None, d: int = 0) -> int:
     """The fewest frames a trajectory of ``d`` parameters needs to be modelled with ``n_groups`` groups.
 
-    ``3 n_groups + 1`` for the groups' sub-trajectories of at least 3 frames, and ``2d + 3`` for
+    ``3 n_groups + 1`` for the groups' sub-trajectories of at least 3 frames (with ``n_groups``
+    None, chosen from the data: 2 groups of ``MEMBERS_PER_GROUP`` pieces), and ``2d + 3`` for
     the AR(2) fit; pass ``d = 0`` to check before tracking, when ``d`` is not known yet.
     """
-    return max(2 * d + 3, 3 * n_groups + 1)
+    from .behaviour.model import MEMBERS_PER_GROUP
+
+    pieces = 2 * MEMBERS_PER_GROUP if n_groups is None else n_groups
+    return max(2 * d + 3, 3 * pieces + 1)
 
 
 def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, **behaviour_params) -> dict:
@@ -200,12 +204,12 @@ def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, **beh
         ``"ar2"`` when it is unstable and not required).
     """
     Y = np.asarray(Y, float)
-    k = behaviour_params.get("n_groups") or 2
+    k = behaviour_params.get("n_groups")
     needed = min_frames(k, Y.shape[1])
     if len(Y) < needed:
         raise InputError(f"the trajectory has {len(Y)} frames; modelling it needs at least {needed} "
-                         f"({k} groups of sub-trajectories of at least 3 frames, and 2d + 3 = "
-                         f"{2 * Y.shape[1] + 3} for the AR(2) fit): use a longer video or fewer groups")
+                         f"({f'{k} groups' if k else 'groups'} of sub-trajectories of at least 3 frames, and "
+                         f"2d + 3 = {2 * Y.shape[1] + 3} for the AR(2) fit): use a longer video or fewer groups")
     ar = fit_ar2(Y)
     if not ar.is_stable() and require_stable_ar2:
         raise InputError(f"the AR(2) fit is unstable (spectral radius {ar.spectral_radius():.3f}); "
