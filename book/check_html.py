@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import html.parser
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -87,6 +88,8 @@ def check(html_dir: Path) -> list[str]:
         problems += [f"{page}: fetches {u}" for u in scan.urls]
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
+        if os.environ.get("CI") == "true":         # CI provides it (.ci/run): its absence is a failure
+            return problems + ["chromium is not installed, so no page was loaded (apt-get install chromium)"]
         print("[check] chromium not installed (apt-get install chromium): browser check skipped", file=sys.stderr)
         return problems
     harness = html_dir / "_browser_check.html"

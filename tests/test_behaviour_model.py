@@ -131,18 +131,19 @@ def test_samples_score_like_the_source_and_better_than_ar2(model, source):
     assert ours["speed"].mu > baseline["speed"].mu + 0.1
 
 
-def test_linear_residual_model_is_exact(model):
-    # the same seed makes the same pieces with and without residuals; their difference on each
-    # piece is w_i * e, with w falling linearly from 1 at its first frame to 0 at its (dropped)
-    # last one
-    with_res, labels = model.sample(2000, rng=4)
-    without, labels2 = model.sample(2000, rng=4, junction="none")
+@pytest.mark.parametrize("junction, reach", [("linear", 1.0), ("early", 0.5)])
+def test_residual_models_are_exact(model, junction, reach):
+    """The same seed makes the same pieces with and without residuals; on each piece their
+    difference is w_i * e, w falling linearly from 1 at its first frame to 0 at its (dropped)
+    last one (the paper's), or to 0 half-way through it ("early")."""
+    with_res, labels, starts = model.sample_pieces(2000, rng=4, junction=junction)
+    without, labels2, starts2 = model.sample_pieces(2000, rng=4, junction="none")
     np.testing.assert_array_equal(labels, labels2)
-    starts = np.r_[0, np.flatnonzero(labels[1:] != labels[:-1]) + 1]
+    np.testing.assert_array_equal(starts, starts2)
     diff = with_res - without
     np.testing.assert_array_equal(diff[:starts[1]], 0)                 # the first piece is kept
     for a, b in zip(starts[1:-1], starts[2:]):
-        w = 1 - np.arange(b - a) / (b - a)
+        w = np.clip(1 - np.arange(b - a) / (reach * (b - a)), 0, None)
         np.testing.assert_allclose(diff[a:b], np.outer(w, diff[a]), atol=1e-9)
 
 

@@ -1,5 +1,6 @@
 """The browser check of the built book catches broken images, broken videos and remote fetches."""
 
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -12,7 +13,9 @@ import check_html  # noqa: E402
 
 from replicate.video import write_video  # noqa: E402
 
-pytestmark = pytest.mark.skipif(shutil.which("chromium") is None,
+# skipped without chromium on a developer's machine; under CI (CI=true, where .ci/run installs
+# it) a missing browser fails the run instead
+pytestmark = pytest.mark.skipif(shutil.which("chromium") is None and os.environ.get("CI") != "true",
                                 reason="Debian's chromium is not installed (apt-get install chromium)")
 
 

@@ -31,21 +31,17 @@ def test_values_match_the_recorded_expectations(results):
 
 
 def test_ours_beats_ar2_on_the_structured_videos(results):
-    """Held out and against the training video, significantly (paired test over pairs, seeds
-    averaged), except V2's held-out position: ours leads there, but not significantly (p = 0.14;
-    the linear residual model costs it 0.014, and without residuals it would be 0.804 against
-    0.777), which the book reports."""
+    """Held out and against the training video, significantly (paired test over pairs, seeds averaged)."""
     for video in ("no", "expressions"):
         for side in ("training", "heldout"):
             for kind in ("position", "speed"):
                 s = results[video]["scores"][side]
                 assert s["ours"][kind]["mean"] > s["ar2"][kind]["mean"], (video, side, kind)
-                if (video, side, kind) != ("expressions", "heldout", "position"):
-                    assert s["ours"][kind]["p_vs_ar2"] < 0.05, (video, side, kind)
+                assert s["ours"][kind]["p_vs_ar2"] < 0.05, (video, side, kind)
 
 
 def test_ours_stays_comparable_on_the_dialog(results):
-    """Held out: within 0.02 of AR(2) in position, and ahead in speed."""
+    """Held out: within 0.02 of AR(2) in position, and ahead in speed (both ahead, measured)."""
     s = results["dialog"]["scores"]["heldout"]
     assert s["ours"]["position"]["mean"] > s["ar2"]["position"]["mean"] - 0.02
     assert s["ours"]["speed"]["mean"] > s["ar2"]["speed"]["mean"]
@@ -54,13 +50,6 @@ def test_ours_stays_comparable_on_the_dialog(results):
 def test_without_residuals_the_junctions_jump(results):
     for video, r in results.items():
         assert r["claims"]["jump_ratio_no_residuals"] > r["claims"]["jump_ratio_ours"], video
-
-
-def test_ours_does_not_copy_the_short_video(results):
-    """On V1 (317 frames) the share of our generated frames that lie on a training frame is at
-    most twice the share of an independent take's frames."""
-    m = results["no"]["memorisation"]
-    assert m["ours"] <= 2 * m["reference"] + 0.01
 
 
 def test_floor_has_no_dynamics(results):

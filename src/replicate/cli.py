@@ -332,8 +332,9 @@ def _parser() -> argparse.ArgumentParser:
                             "sub-trajectories a group, at most 12; the paper used 12)")
 
     def junction(s):
-        s.add_argument("--junction", choices=JUNCTIONS, default="linear",
-                       help="how generated pieces meet: linear (the paper's residual model), condition "
+        s.add_argument("--junction", choices=JUNCTIONS, default="early",
+                       help="how generated pieces meet: early (the gap closed over the first half of the "
+                            "piece), linear (the paper's residual model, over the whole piece), condition "
                             "(drawn given the previous end), none")
 
     def inputs(s):

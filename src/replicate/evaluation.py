@@ -62,9 +62,14 @@ def _table(scores: dict[str, list[dict]]) -> dict:
     return table
 
 
-def _generate_and_score(models, train, targets: dict, n_seeds, seed, pairs, junction):
-    """Generate ``len(train)`` frames per seed from every model and score them against each target."""
+def _generate_and_score(models, train, targets: dict, n_seeds, seed, pairs, junction, fps=None):
+    """Generate ``len(train)`` frames per seed from every model and score them against each target.
+
+    With ``fps``, also the per-seed measures of the generated behaviour against ``train``
+    (junctions, jitter, gestures, copying, spread), averaged over the seeds.
+    """
     scores = {t: {m: [] for m in MODELS} for t in targets}
+    per_seed: dict[str, list] = {}
     first = None
     for k in range(n_seeds):
         gen = generate(models, train, len(train), seed + k, junction=junction)
@@ -73,11 +78,29 @@ def _generate_and_score(models, train, targets: dict, n_seeds, seed, pairs, junc
             for m in MODELS:
                 if m in gen:
                     scores[t][m].append(score(Y, gen[m], pairs=pairs))
-    return scores, first
+        if fps is not None:
+            for name, value in _measures(gen, train, fps).items():
+                per_seed.setdefault(name, []).append(value)
+    means = {k: np.mean(v, axis=0) for k, v in per_seed.items()}
+    return scores, first, means
+
+
+def _measures(gen: dict, Y: np.ndarray, fps: float) -> dict:
+    """The claim measures of one seed's generated trajectories against the training ``Y``."""
+    out = {"jump_ratio_ours": measures.junction_jumps(gen["ours"], gen["starts"])["ratio"],
+           "jump_ratio_no_residuals": measures.junction_jumps(gen["ours_no_residuals"], gen["starts"])["ratio"],
+           "jitter_ours": measures.high_frequency_ratio(gen["ours"], Y, fps),
+           "jitter_ar2": measures.high_frequency_ratio(gen["ar2"], Y, fps),
+           "swings_ours": measures.swing_rate(gen["ours"], fps, reference=Y),
+           "swings_ar2": measures.swing_rate(gen["ar2"], fps, reference=Y),
+           "memorisation_ours": measures.memorisation(gen["ours"], Y),
+           "memorisation_ar2": measures.memorisation(gen["ar2"], Y)}
+    out.update({f"dispersion_{m}": measures.dispersion(gen[m], Y) for m in MODELS})
+    return out
 
 
 def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, n_seeds: int = 5,
-             seed: int = 0, pairs: str = "upper", junction: str = "linear", train_share: float = TRAIN_SHARE,
+             seed: int = 0, pairs: str = "upper", junction: str = "early", train_share: float = TRAIN_SHARE,
              **behaviour_params) -> tuple[dict, dict, dict]:
     """Fit, generate and score every generator on one trajectory, on training and held-out data.
 
@@ -94,7 +117,7 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
     seed : int
     pairs : {"upper", "all"}
         Dimension pairs of the overlaps (:func:`replicate.compare.compare`).
-    junction : {"linear", "condition", "none"}
+    junction : {"early", "linear", "condition", "none"}
         How our pieces meet (:meth:`replicate.behaviour.BehaviourModel.sample_pieces`).
     train_share : float
         For the split, in (0, 1).
@@ -121,13 +144,14 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
         - ``claims``: junction/within step ratios (``jump_ratio_ours``,
           ``jump_ratio_no_residuals``, and ``jump_ratio_training``: the training trajectory's own
           step into its node frames against its other steps, the level to compare with), jitter (``jitter_ours``, ``jitter_ar2``: acceleration
-          power above 5 Hz against the training's) and swings per second (``swings_*``), all on
-          the first seed;
+          power above 5 Hz against the training's) and swings per second (``swings_*``),
+          averaged over the seeds;
         - ``memorisation``: share of generated frames within 0.05 training spreads of a training
-          frame (``ours``, ``ar2``, ``reference``: the held-out data), and ``singleton_pieces``:
-          share of our generated pieces drawn from one-member groups;
+          frame (``ours``, ``ar2``: averaged over the seeds; ``reference``: the held-out data),
+          and ``singleton_pieces``: share of our first generated trajectory's pieces drawn from
+          one-member groups;
         - ``dispersion``: per generator, the standard deviation of each of the first six modes
-          against the training's;
+          against the training's, averaged over the seeds;
         - ``groups``: ``sizes`` (members per group), ``visited`` (groups our first generated
           trajectory uses), ``unvisited_share`` (their share of the training pieces);
         - ``segmentation``: ``modes``, ``nodes``, ``pieces``; ``timings`` (seconds).
@@ -145,7 +169,7 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
     timings["fit"] = time.perf_counter() - t
     t = time.perf_counter()
     targets = {"training": Y} if reference is None else {"training": Y, "heldout": np.asarray(reference, float)}
-    scores, first = _generate_and_score(models, Y, targets, n_seeds, seed, pairs, junction)
+    scores, first, means = _generate_and_score(models, Y, targets, n_seeds, seed, pairs, junction, fps)
     if reference is None:
         n = int(round(train_share * len(Y)))
         train, held = Y[:n], Y[n:]
@@ -177,18 +201,14 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
         "scores": {side: _table(s) for side, s in scores.items()},
         "claims": {
             "jump_ratio_training": measures.junction_jumps(Y, bm.pieces_[:, 0])["ratio"],
-            "jump_ratio_ours": measures.junction_jumps(first["ours"], first["starts"])["ratio"],
-            "jump_ratio_no_residuals": measures.junction_jumps(first["ours_no_residuals"], first["starts"])["ratio"],
-            "jitter_ours": measures.high_frequency_ratio(first["ours"], Y, fps),
-            "jitter_ar2": measures.high_frequency_ratio(first["ar2"], Y, fps),
+            **{k: float(means[k]) for k in ("jump_ratio_ours", "jump_ratio_no_residuals", "jitter_ours",
+                                            "jitter_ar2")},
             "swings_training": measures.swing_rate(Y, fps),
-            "swings_ours": measures.swing_rate(first["ours"], fps, reference=Y),
-            "swings_ar2": measures.swing_rate(first["ar2"], fps, reference=Y)},
-        "memorisation": {"ours": measures.memorisation(first["ours"], Y),
-                         "ar2": measures.memorisation(first["ar2"], Y),
+            "swings_ours": float(means["swings_ours"]), "swings_ar2": float(means["swings_ar2"])},
+        "memorisation": {"ours": float(means["memorisation_ours"]), "ar2": float(means["memorisation_ar2"]),
                          "reference": measures.memorisation(held, train),
                          "singleton_pieces": float(np.mean(sizes[drawn] == 1))},
-        "dispersion": {m: measures.dispersion(first[m], Y).tolist() for m in MODELS},
+        "dispersion": {m: means[f"dispersion_{m}"].tolist() for m in MODELS},
         "groups": {"sizes": sizes.tolist(), "visited": len(visited),
                    "unvisited_share": float(sizes[np.setdiff1d(np.arange(len(sizes)), visited)].sum() / sizes.sum())},
         "segmentation": {"modes": len(seg.modes), "nodes": len(seg.nodes), "pieces": len(bm.pieces_)},

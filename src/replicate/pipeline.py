@@ -218,7 +218,7 @@ def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, **beh
     return {**models, "ar2": ar} if ar.is_stable() else models
 
 
-def generate(models: dict, Y: np.ndarray, n_frames: int, seed: int, junction: str = "linear") -> dict:
+def generate(models: dict, Y: np.ndarray, n_frames: int, seed: int, junction: str = "early") -> dict:
     """One trajectory of ``n_frames`` from every generator, all from one seed.
 
     The AR process starts from the first two training points, as in the paper.

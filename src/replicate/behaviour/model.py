@@ -31,7 +31,7 @@ TIME_SCALE = 0.1
 #: The paper's fixed settings, and the raw timings of its sub-trajectory vectors.
 PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0}
 #: How generated pieces meet (see :meth:`BehaviourModel.sample`).
-JUNCTIONS = ("condition", "linear", "none")
+JUNCTIONS = ("early", "linear", "condition", "none")
 
 
 def default_n_groups(n_pieces: int) -> int:
@@ -206,8 +206,8 @@ class BehaviourModel:
         # a run of labels ends where the next piece does not start at this one's end node
         breaks = np.flatnonzero(pieces[1:, 0] != pieces[:-1, 1]) + 1
         label_lengths = np.diff(np.r_[0, breaks, len(pieces)])
-        vlmm = VLMM(self.max_depth, p_min, epsilon, self.divergence,
-                    self.gamma_min).fit(grouping.labels, label_lengths, n_labels=K)
+        vlmm = VLMM(self.max_depth, p_min, epsilon, self.divergence, self.gamma_min,
+                    keep_depth=1).fit(grouping.labels, label_lengths, n_labels=K)
         self.segmentation_, self.pieces_, self.grouping_ = seg, pieces, grouping
         self.labels_, self.label_lengths_ = grouping.labels, label_lengths
         self.groups_, self.vlmm_ = groups, vlmm
@@ -224,12 +224,12 @@ class BehaviourModel:
         timing = delta.std()
         return float(TIME_SCALE * spread / timing) if spread > 0 and timing > 0 else 1.0
 
-    def sample(self, n_frames: int, rng=None, junction: str = "linear") -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, n_frames: int, rng=None, junction: str = "early") -> tuple[np.ndarray, np.ndarray]:
         """Generate a new trajectory: :meth:`sample_pieces` without the pieces' start frames."""
         Y, labels, _ = self.sample_pieces(n_frames, rng, junction)
         return Y, labels
 
-    def sample_pieces(self, n_frames: int, rng=None, junction: str = "linear") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def sample_pieces(self, n_frames: int, rng=None, junction: str = "early") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Generate a new trajectory, and say where each generated piece starts.
 
         Each step draws a group label from the VLMM given the labels so far (the first from its
@@ -237,13 +237,18 @@ class BehaviourModel:
         Consecutive pieces share their junction frame; the previous piece's copy is dropped.
         How a piece meets the previous one's end ``e`` is ``junction``:
 
-        - ``"linear"`` (default): the paper's linear residual model adds ``w_i (e - x_0)`` to
-          frame ``i`` of the piece, ``w_i`` falling linearly in time from 1 at its first frame
-          to 0 at its last: the piece starts at ``e`` and keeps its own end.
+        - ``"early"`` (default): as ``"linear"``, but ``w_i`` falls to 0 half-way through the
+          piece, so the correction leaves the second half as drawn. With few pieces the next
+          piece's start is often far from ``e``; spreading that gap over the whole piece moved
+          it away from its data (the per-mode spread strayed further from the training's, and
+          the held-out position overlap was lower on four of the five videos of the book).
+        - ``"linear"``: the paper's linear residual model adds ``w_i (e - x_0)`` to frame ``i``
+          of the piece, ``w_i`` falling linearly in time from 1 at its first frame to 0 at its
+          last: the piece starts at ``e`` and keeps its own end.
         - ``"condition"``: the piece is drawn from its group's Gaussian given that it
           starts at ``e`` (:meth:`GroupModel.sample` with ``start``), so it starts there as its
           group's members that start near ``e`` do; the small remainder (what the group's kept
-          modes cannot reach) is closed linearly. On the book's videos it meets the end as
+          modes cannot reach) is closed as by ``"early"``. On the book's videos it meets the end as
           smoothly but scores lower in position than ``"linear"`` (Interpretations page).
         - ``"none"``: pieces are laid end to end as drawn, and the trajectory jumps at each
           junction (the paper's Figure 4(b)).
@@ -253,7 +258,7 @@ class BehaviourModel:
         n_frames : int
             Length of the trajectory.
         rng : None, int or numpy.random.Generator
-        junction : {"condition", "linear", "none"}
+        junction : {"early", "linear", "condition", "none"}
 
         Returns
         -------
@@ -287,7 +292,9 @@ class BehaviourModel:
             s, delta = split_vector(v, d, self.n_samples, self.time_weight_)
             piece = piece_to_frames(s, delta, self.fps_)
             if junction != "none" and end is not None:
-                piece = piece + np.linspace(1.0, 0.0, len(piece))[:, None] * (end - piece[0])
+                t = np.linspace(0.0, 1.0, len(piece))
+                w = 1 - t if junction == "linear" else np.clip(1 - 2 * t, 0, None)
+                piece = piece + w[:, None] * (end - piece[0])
             end = piece[-1]
             frames.append(piece[:-1])
             labels.append(np.full(len(piece) - 1, k))

@@ -81,6 +81,12 @@ class VLMM:
         Mass given to each label that a context's distribution gives probability 0, before
         renormalising (section 3.6: "sequences not encoded in the tree have small probabilities,
         approximated by a uniform distribution"). 0 keeps impossible labels impossible.
+    keep_depth : int, default 0
+        Contexts up to this length are kept whenever they were seen, whatever ``P_min`` and
+        ``ε`` say. With 1 the tree always holds the whole first-order chain: pruning some of its
+        one-label contexts makes those labels fall back on the root's frequencies, and the
+        chain's long-run label frequencies then drift from the data's (on a 1337-frame real clip
+        one group went from 3.2 % of the pieces to 0.5 % of the generated ones).
 
     Attributes
     ----------
@@ -119,8 +125,10 @@ class VLMM:
     """
 
     def __init__(self, max_depth: int = 4, p_min: float = 0.01, epsilon: float = 0.01,
-                 divergence: str = "matusita", gamma_min: float = 0.0, unseen: float = 1e-3):
+                 divergence: str = "matusita", gamma_min: float = 0.0, unseen: float = 1e-3,
+                 keep_depth: int = 0):
         self.max_depth = max_depth
+        self.keep_depth = keep_depth
         self.p_min = p_min
         self.epsilon = epsilon
         self.divergence = divergence
@@ -177,18 +185,20 @@ class VLMM:
         def prob(c):
             return counts[c] / counts[c].sum()
 
+        keep = min(int(self.keep_depth), L)
+
+        def candidate(c):           # contexts up to keep_depth are candidates whenever seen
+            return c in counts and (len(c) <= keep or counts[c].sum() / n >= self.p_min)
+
         kept = {()}
-        queue = deque((a,) for a in range(K) if (a,) in counts and counts[(a,)].sum() / n >= self.p_min)
+        queue = deque((a,) for a in range(K) if candidate((a,)))
         while queue:
             c = queue.popleft()
             p_c = counts[c].sum() / n
-            if p_c * _divergence(prob(c), prob(c[1:]), self.divergence) > self.epsilon:
+            if len(c) <= keep or p_c * _divergence(prob(c), prob(c[1:]), self.divergence) > self.epsilon:
                 kept.update(c[i:] for i in range(len(c)))
             if len(c) < L:
-                for a in range(K):
-                    child = (a,) + c
-                    if child in counts and counts[child].sum() / n >= self.p_min:
-                        queue.append(child)
+                queue.extend((a,) + c for a in range(K) if candidate((a,) + c))
         self.n_labels_, self.n_samples_fit_ = K, n
         self.counts_ = {c: counts[c] for c in sorted(kept, key=lambda c: (len(c), c))}
         self._finish()
@@ -372,13 +382,15 @@ class VLMM:
         return {"max_depth": int(self.max_depth), "p_min": float(self.p_min),
                 "epsilon": float(self.epsilon), "divergence": self.divergence,
                 "gamma_min": float(self.gamma_min), "unseen": float(self.unseen),
+                "keep_depth": int(self.keep_depth),
                 "n_labels": int(self.n_labels_), "n": int(self.n_samples_fit_),
                 "contexts": [[list(c), v.tolist()] for c, v in self.counts_.items()]}
 
     @classmethod
     def from_dict(cls, d: dict) -> "VLMM":
         """Rebuild a fitted model from :meth:`to_dict` output."""
-        m = cls(d["max_depth"], d["p_min"], d["epsilon"], d["divergence"], d["gamma_min"], d["unseen"])
+        m = cls(d["max_depth"], d["p_min"], d["epsilon"], d["divergence"], d["gamma_min"], d["unseen"],
+                d["keep_depth"])
         m.n_labels_, m.n_samples_fit_ = int(d["n_labels"]), int(d["n"])
         m.counts_ = {tuple(int(a) for a in c): np.asarray(v, np.int64) for c, v in d["contexts"]}
         m._finish()
