@@ -140,3 +140,16 @@ def test_a_start_unlike_any_member_does_not_blow_the_piece_up():
     z = (mean - model.b_mean_) / np.sqrt(model.b_var_)
     assert np.linalg.norm(z) == pytest.approx(np.sqrt(3))     # held at the group's typical radius
     assert np.abs(model.sample(2000, rng=7, start=far)).max() < 100
+
+
+def test_a_one_member_group_borrows_the_variation_of_another():
+    X, _, cov = low_rank_gaussian(3000, seed=6)
+    donor = GroupModel(n_components=None).fit(X)
+    member = X[:1] + 10.0
+    single = GroupModel().fit(member)
+    assert single.pca_.n_components_ == 0 and np.array_equal(single.sample(rng=0), member[0])   # a replay
+    single.borrow(donor)
+    samples = single.sample(20000, rng=1)
+    np.testing.assert_allclose(samples.mean(axis=0), member[0], atol=0.15)     # around its member
+    err = np.linalg.norm(np.cov(samples.T) - cov) / np.linalg.norm(cov)
+    assert err < 0.08 and single.n_members_ == 1                                # varying as the donor

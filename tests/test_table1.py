@@ -52,6 +52,13 @@ def test_without_residuals_the_junctions_jump(results):
         assert r["claims"]["jump_ratio_no_residuals"] > r["claims"]["jump_ratio_ours"], video
 
 
+def test_ours_does_not_copy_the_short_video(results):
+    """On V1 (317 frames) the share of our generated frames that lie on a training frame is at
+    most twice the share of an independent take's frames."""
+    m = results["no"]["memorisation"]
+    assert m["ours"] <= 2 * m["reference"]
+
+
 def test_floor_has_no_dynamics(results):
     for video, r in results.items():
         s = r["scores"]["training"]

@@ -42,7 +42,7 @@ class GroupModel:
     Notes
     -----
     A singleton group (one member) has no variance to learn: it keeps no mode, and every
-    sample is the member itself.
+    sample is the member itself, unless it :meth:`borrow` s the modes of another group.
 
     References
     ----------
@@ -119,6 +119,19 @@ class GroupModel:
             mean, chol = self.conditional(start)
             v = self.pca_.inverse_transform(mean + rng.standard_normal((m, len(mean))) @ chol.T)
         return v[0] if n is None else v
+
+    def borrow(self, other: "GroupModel") -> "GroupModel":
+        """Vary this group's member(s) as ``other`` varies: take its modes and their variances.
+
+        A group of one member has no variance to learn and would replay its member verbatim;
+        drawn around its member with the modes of a similar group instead, it stays a model of
+        behaviour rather than a copy of the recording. Returns self.
+        """
+        self.pca_.components_, self.pca_.variances_ = other.pca_.components_.copy(), other.pca_.variances_.copy()
+        self.b_mean_, self.b_var_ = np.zeros(len(other.b_var_)), other.b_var_.copy()
+        self.start_residual_var_ = other.start_residual_var_
+        self._gain = None
+        return self
 
     def conditional(self, start) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean ``(n_modes,)`` and Cholesky factor ``(n_modes, n_modes)`` of ``b`` given

@@ -203,6 +203,12 @@ class BehaviourModel:
         vectors = sub.vectors(self.time_weight_)
         groups = [GroupModel(self.group_components).fit(vectors[grouping.labels == k], start_dims=Y.shape[1])
                   for k in range(K)]
+        # a one-member group varies its member as the nearest group with members varies: on the
+        # 317-frame V1 replaying it verbatim put 5% of the generated frames on training frames
+        varied = [g for g in groups if len(g.b_var_)]
+        for g in groups:
+            if g.n_members_ == 1 and varied:
+                g.borrow(min(varied, key=lambda h: np.linalg.norm(h.mean_ - g.mean_)))
         # a run of labels ends where the next piece does not start at this one's end node
         breaks = np.flatnonzero(pieces[1:, 0] != pieces[:-1, 1]) + 1
         label_lengths = np.diff(np.r_[0, breaks, len(pieces)])
