@@ -26,6 +26,7 @@ def test_book_builds_strictly(tmp_path):
                  "video_dialog", "real_footage", "video_cap12_edit", "video_cap13_edit2", "interpretations"):
         assert (html / f"{page}.html").is_file(), page
     assert "V3: dialog" in (html / "video_dialog.html").read_text()
+    assert "frame/s]" not in (html / "video_no.html").read_text()          # no progress bars on the page
     # the real clips run through the same page, annotated by dlib, where ../shared has them
     real = (html / "video_cap13_edit2.html").read_text()
     assert ("R2: cap13_edit2" in real and "Held out" in real) if REAL.is_dir() else "was not found" in real
