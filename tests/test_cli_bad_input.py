@@ -173,7 +173,7 @@ CASES = [
     ("groups beyond the video", nothing, RUN + ("new", "--groups", "200"),
      "video.mp4: 317 frames; modelling a video needs at least 601 (3 x --groups + 1, with --groups 200)"),
     ("groups beyond the trajectory", nothing, ("fit", "traj.npz", "--out", "m2.npz", "--groups", "150"),
-     "parameters with --groups 150 needs at least 451"),
+     "traj.npz has 317 frames; modelling its 11 parameters needs at least 451 (150 groups, set by --groups,"),
     ("groups beyond the pieces", nothing, ("fit", "traj.npz", "--out", "m2.npz", "--groups", "90"), "--groups=90"),
     ("index base 2", nothing, RUN + ("new", "--index-base", "2"), "argument --index-base: invalid choice: 2"),
     ("seed negative", nothing, ("generate", "model.npz", "--frames", "5", "--seed", "-1", "--out", "g.npz"),

@@ -62,7 +62,8 @@ class DlibAnnotator:
         return np.array([(p.x, p.y) for p in shape.parts()], dtype=float)
 
 
-def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progress: bool = True) -> np.ndarray:
+def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progress: bool = True,
+                   annotator: DlibAnnotator | None = None) -> np.ndarray:
     """Mark an evenly spread subset of a video's frames with dlib and write them as ``.pts`` files.
 
     Frame 0 is always among them (the tracker starts from it). The files are written into a
@@ -80,6 +81,8 @@ def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progre
     max_tries : int
         Frames without a face after which the video is declared faceless.
     progress : bool
+    annotator : DlibAnnotator, optional
+        The landmarker to use (a new one by default; loading its model takes a second).
 
     Returns
     -------
@@ -102,7 +105,7 @@ def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progre
     reader = VideoReader(video)
     n = len(reader)
     wanted = np.unique(np.round(np.linspace(0, n - 1, max(2, min(count, n // 3)))).astype(int))
-    annotate = DlibAnnotator()
+    annotate = annotator or DlibAnnotator()
     found, tried = [], 0
     with output_folder(out_dir, "annotate") as tmp:
         frames = reader.read(wanted)

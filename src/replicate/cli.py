@@ -71,20 +71,23 @@ def _inputs(args) -> list[Path]:
     return [Path(p) for p in (getattr(args, "video", None), getattr(args, "annotations", None)) if p]
 
 
-def _check_video(args) -> int:
-    """The video's frame count, once it is known to open and to be long enough to model."""
+def _check_video(args) -> None:
+    """Refuse, before any work, a video that does not open or is too short to track or model."""
     from .pipeline import min_frames
     from .video import VideoReader
 
     n = len(VideoReader(args.video))
-    groups = getattr(args, "groups", None)
-    need = min_frames(groups) if hasattr(args, "groups") else 2
+    frames = f"{args.video}: {n} frame{'s' * (n != 1)}"
+    if not hasattr(args, "groups"):                  # annotate, track
+        if n < 2:
+            raise CLIError(f"{frames}; tracking needs at least 2")
+        return
+    need = min_frames(args.groups)
     if n < need:
-        raise CLIError(f"{args.video}: {n} frame{'s' * (n != 1)}; modelling a video needs at least {need} "
-                       + (f"(3 x --groups + 1, with --groups {groups}): use a longer video or lower --groups"
-                          if groups else "(2 groups of 5 sub-trajectories of 3 frames or more): use a longer video")
-                       if hasattr(args, "groups") else f"{args.video}: {n} frame; tracking needs at least 2")
-    return n
+        why = (f"3 x --groups + 1, with --groups {args.groups}" if args.groups else
+               "2 groups of sub-trajectories, about 5 each, of 3 frames or more")
+        raise CLIError(f"{frames}; modelling a video needs at least {need} ({why}): use a longer video"
+                       + (" or lower --groups" if args.groups else ""))
 
 
 def _annotations(args, work: Path) -> Path:
@@ -98,13 +101,13 @@ def _annotations(args, work: Path) -> Path:
 
 
 def _annotate(video, folder: Path, count: int, quiet: bool) -> np.ndarray:
-    try:
-        from .annotate import DlibAnnotator, annotate_video
+    from .annotate import DlibAnnotator, annotate_video
 
-        DlibAnnotator()
+    try:
+        annotator = DlibAnnotator()
     except ImportError as err:
         raise CLIError(str(err)) from None
-    return annotate_video(video, folder, count=count, progress=not quiet)
+    return annotate_video(video, folder, count=count, progress=not quiet, annotator=annotator)
 
 
 def _track(args, annotations):
@@ -237,15 +240,12 @@ def cmd_track(args) -> None:
 
 def cmd_fit(args) -> None:
     from .behaviour import BehaviourModel
-    from .pipeline import load_trajectory, min_frames
+    from .pipeline import load_trajectory, require_frames
 
-    Y, fps = load_trajectory(_existing(args.trajectory))
-    need = min_frames(args.groups, Y.shape[1])
-    if len(Y) < need:
-        raise CLIError(f"{args.trajectory}: {len(Y)} frames; modelling {Y.shape[1]} parameters"
-                       + (f" with --groups {args.groups}" if args.groups else "")
-                       + f" needs at least {need}: lower --groups or track a longer video")
-    out = prepare_output(_npz(args.out), "fit", [_existing(args.trajectory)], kind="file", archive="BehaviourModel")
+    trajectory = _existing(args.trajectory)
+    Y, fps = load_trajectory(trajectory)
+    require_frames(Y, args.groups, what=str(trajectory))
+    out = prepare_output(_npz(args.out), "fit", [trajectory], kind="file", archive="BehaviourModel")
     model = BehaviourModel(n_groups=args.groups).fit(Y, fps)
     model.save(out)
     print(f"{len(model.pieces_)} sub-trajectories in {model.n_groups_} groups: {out}")
@@ -255,9 +255,9 @@ def cmd_generate(args) -> None:
     from .behaviour import BehaviourModel
     from .pipeline import save_trajectory
 
-    model = BehaviourModel.load(_existing(args.model))
-    out = prepare_output(_npz(args.out), "generate", [_existing(args.model)], kind="file",
-                         archive="GeneratedTrajectory")
+    path = _existing(args.model)
+    model = BehaviourModel.load(path)
+    out = prepare_output(_npz(args.out), "generate", [path], kind="file", archive="GeneratedTrajectory")
     Y, labels, starts = model.sample_pieces(args.frames, rng=args.seed, junction=args.junction)
     save_trajectory(out, "GeneratedTrajectory", Y, model.fps_, arrays={"labels": labels, "starts": starts},
                     meta={"model": str(args.model), "seed": args.seed, "junction": args.junction})

@@ -25,7 +25,7 @@ from .io import read_archive, read_model, save_model, write_text_atomic
 from .video import VideoReader, VideoWriter
 
 __all__ = ["GaussianIID", "track_video", "tracking_report", "save_trajectory", "load_trajectory",
-           "load_tracked_fitter", "min_frames", "fit_models", "generate", "score", "significance",
+           "load_tracked_fitter", "min_frames", "require_frames", "fit_models", "generate", "score", "significance",
            "render_trajectory", "write_results",
            "MODELS"]
 
@@ -184,6 +184,16 @@ def min_frames(n_groups: int | None = None, d: int = 0) -> int:
     return max(2 * d + 3, 3 * pieces + 1)
 
 
+def require_frames(Y: np.ndarray, n_groups: int | None = None, what: str = "the trajectory") -> None:
+    """Refuse a trajectory shorter than :func:`min_frames` asks, with an :class:`InputError` naming ``what``."""
+    k, d = n_groups, Y.shape[1]
+    needed = min_frames(k, d)
+    if len(Y) < needed:
+        raise InputError(f"{what} has {len(Y)} frames; modelling its {d} parameters needs at least {needed} "
+                         f"({f'{k} groups, set by n_groups,' if k else 'groups'} of sub-trajectories of at least 3 frames, and "
+                         f"2d + 3 = {2 * d + 3} for the AR(2) fit): use a longer video or fewer groups")
+
+
 def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, **behaviour_params) -> dict:
     """Our behaviour model, the AR(2) baseline and the i.i.d. floor, fitted to ``Y``.
 
@@ -204,12 +214,7 @@ def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, **beh
         ``"ar2"`` when it is unstable and not required).
     """
     Y = np.asarray(Y, float)
-    k = behaviour_params.get("n_groups")
-    needed = min_frames(k, Y.shape[1])
-    if len(Y) < needed:
-        raise InputError(f"the trajectory has {len(Y)} frames; modelling it needs at least {needed} "
-                         f"({f'{k} groups' if k else 'groups'} of sub-trajectories of at least 3 frames, and "
-                         f"2d + 3 = {2 * Y.shape[1] + 3} for the AR(2) fit): use a longer video or fewer groups")
+    require_frames(Y, behaviour_params.get("n_groups"))
     ar = fit_ar2(Y)
     if not ar.is_stable() and require_stable_ar2:
         raise InputError(f"the AR(2) fit is unstable (spectral radius {ar.spectral_radius():.3f}); "

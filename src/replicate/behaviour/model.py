@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import read_model, save_model
+from ..measures import spread
 from .groups import GroupModel, split_vector
 from .grouping import GroupingResult, group_subtrajectories
 from .segmentation import Segmentation, segment
@@ -226,9 +227,8 @@ class BehaviourModel:
         to their mean) to the timings' spread, the same whatever the units of the parameters."""
         if self.time_weight is not None:
             return float(self.time_weight)
-        spread = np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1).mean())
-        timing = delta.std()
-        return float(TIME_SCALE * spread / timing) if spread > 0 and timing > 0 else 1.0
+        points, timing = spread(Y), delta.std()
+        return float(TIME_SCALE * points / timing) if points > 0 and timing > 0 else 1.0
 
     def sample(self, n_frames: int, rng=None, junction: str = "early") -> tuple[np.ndarray, np.ndarray]:
         """Generate a new trajectory: :meth:`sample_pieces` without the pieces' start frames."""

@@ -13,6 +13,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import InputError
+from ..measures import spread
 
 __all__ = ["Segmentation", "mean_shift_modes", "find_nodes", "segment", "default_n_neighbours",
            "default_every"]
@@ -38,8 +39,7 @@ def _check_trajectory(Y, name: str = "Y", min_frames: int = 1) -> np.ndarray:
 
 def _scale(Y: np.ndarray) -> float:
     """RMS distance of the points to their centroid (1 for a constant trajectory)."""
-    s = float(np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1).mean()))
-    return s if s > 0 else 1.0
+    return spread(Y) or 1.0
 
 
 def _knn_mean(tree: cKDTree, Y: np.ndarray, x: np.ndarray, n: int) -> np.ndarray:
