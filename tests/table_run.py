@@ -39,13 +39,16 @@ def run(workdir: Path) -> dict:
 
 def table(results: dict) -> dict:
     """The values CI checks: each cell's mean overlap (first seed), the visual claims' measures,
-    and the memorisation shares."""
+    the memorisation shares, and the spread ratios of ours and AR(2) (with the training's own
+    piece-weighted spread)."""
     out = {}
     for s, r in results.items():
         out[s] = {f"{side}_{m}_{k}": round(r["scores"][side][m][k]["mu"], 4)
                   for side, models in MODELS.items() for m in models for k in KINDS}
         out[s].update({k: round(v, 3) for k, v in r["claims"].items()})
         out[s].update({f"memorisation_{k}": round(v, 3) for k, v in r["memorisation"].items()})
+        out[s].update({f"dispersion_{m}_mode{i + 1}": round(v, 3) for m in ("ours", "ar2", "piece_weighted")
+                       for i, v in enumerate(r["dispersion"][m])})
     return out
 
 

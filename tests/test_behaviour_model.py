@@ -272,6 +272,20 @@ def test_held_out_scores_of_a_known_piecewise_process(source):
     np.testing.assert_allclose(results["dispersion"]["ours"], 1, atol=0.15)
     assert results["memorisation"]["ours"] <= 2 * results["memorisation"]["reference"] + 0.01
     assert results["groups"]["visited"] == 5 and results["memorisation"]["singleton_pieces"] == 0
+    assert results["groups"]["unexpected_unvisited"] == []
+
+
+def test_miss_probabilities_of_a_rare_label():
+    """Labels drawn i.i.d. with frequencies 0.5, 0.49 and 0.01: a 50-label sequence misses the
+    third with probability 0.99 ** 50 = 0.61, and the others almost never."""
+    from replicate.behaviour.vlmm import VLMM
+    from replicate.evaluation import miss_probabilities
+
+    labels = np.random.default_rng(4).choice(3, size=20000, p=[0.5, 0.49, 0.01])
+    vlmm = VLMM(max_depth=1).fit(labels, n_labels=3)
+    p = miss_probabilities(vlmm, 50, n_sequences=2000, rng=0)
+    assert p[:2] == pytest.approx([0, 0], abs=1e-3)
+    assert p[2] == pytest.approx(0.99 ** 50, abs=0.04)
 
 
 def test_held_out_without_a_second_take_splits_the_video(source):

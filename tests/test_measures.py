@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from replicate.measures import dispersion, high_frequency_ratio, junction_jumps, memorisation, spread, swing_rate
+from replicate.measures import (dispersion, high_frequency_ratio, junction_jumps, memorisation, piece_weighted_spread,
+                                spread, swing_rate)
 
 FPS = 25.0
 
@@ -51,3 +52,14 @@ def test_dispersion_reads_the_scale_of_each_mode():
     assert ratios.shape == (6,)
     np.testing.assert_allclose(ratios, np.arange(1, 7), rtol=0.05)
     assert spread(3 * training) == pytest.approx(3 * spread(training))
+
+
+def test_piece_weighted_spread_when_the_long_piece_carries_the_excursion():
+    # an 8-frame piece at +-1 and four 2-frame pieces at +-0.5 (and a closing frame at 0, the
+    # last piece's end): frame-weighted mean square (8 + 8 / 4) / 16 = 0.625, piece-weighted
+    # (1 + 4 / 4) / 5 = 0.4, so the ratio is sqrt(0.4 / 0.625) = 0.8
+    Y = np.r_[np.tile([1.0, -1.0], 4), np.tile([0.5, -0.5], 4), 0.0][:, None]
+    pieces = np.array([[0, 8], [8, 10], [10, 12], [12, 14], [14, 16]])
+    assert piece_weighted_spread(Y, pieces) == pytest.approx([0.8])
+    even = np.array([[0, 4], [4, 8], [8, 12], [12, 16]])
+    assert piece_weighted_spread(np.r_[np.tile([1.0, -1.0], 8), 0.0][:, None], even) == pytest.approx([1.0])

@@ -63,3 +63,10 @@ def test_floor_has_no_dynamics(results):
     for video, r in results.items():
         s = r["scores"]["training"]
         assert s["iid"]["speed"]["mu"] < min(s["ours"]["speed"]["mu"], s["ar2"]["speed"]["mu"]), video
+
+
+def test_every_group_the_vlmm_expects_is_visited(results):
+    """A generated trajectory as long as the training one leaves out only groups that the VLMM
+    itself misses in at least 5% of such label sequences."""
+    for video, r in results.items():
+        assert r["groups"]["unexpected_unvisited"] == [], video

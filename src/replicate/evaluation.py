@@ -28,11 +28,26 @@ from .compare import Overlap
 from .errors import InputError
 from .pipeline import MODELS, fit_models, generate, score, significance
 
-__all__ = ["evaluate", "TRAIN_SHARE", "KINDS"]
+__all__ = ["evaluate", "miss_probabilities", "TRAIN_SHARE", "KINDS", "RARE"]
 
 #: Share of the frames the models are trained on, for held-out scores without a second take.
 TRAIN_SHARE = 0.6
 KINDS = ("position", "speed")
+#: A group the VLMM misses with at least this probability in a generated trajectory is rare.
+RARE = 0.05
+
+
+def miss_probabilities(vlmm, n_labels: int, n_sequences: int = 200, rng=None) -> np.ndarray:
+    """Per label, the share of ``n_sequences`` label sequences of length ``n_labels``, drawn from
+    ``vlmm`` from its root, that never contain it: ``(vlmm.n_labels_,) ndarray``.
+
+    It tells a group that a generated trajectory is unlikely to visit (a few members, reached
+    from a rare context) from one it should have visited."""
+    rng = np.random.default_rng(rng)
+    hit = np.zeros(vlmm.n_labels_)
+    for _ in range(n_sequences):
+        hit[np.unique(vlmm.sample(n_labels, rng=rng))] += 1
+    return 1 - hit / n_sequences
 
 
 def _summary(results: list[dict]) -> dict:
@@ -65,15 +80,23 @@ def _table(scores: dict[str, list[dict]]) -> dict:
 def _generate_and_score(models, train, targets: dict, n_seeds, seed, pairs, junction, fps=None):
     """Generate ``len(train)`` frames per seed from every model and score them against each target.
 
-    With ``fps``, also the per-seed measures of the generated behaviour against ``train``
-    (junctions, jitter, gestures, copying, spread), averaged over the seeds.
+    With ``fps``, also the measures of the generated behaviour against ``train``: junctions,
+    jitter, gestures and copying per seed, averaged over the seeds, and the spread
+    (``dispersion_*``) of every seed's frames pooled. A mode whose spread comes from one rare
+    excursion (a look-away) has it in some seeds' trajectories and not in others; the mean of
+    per-seed ratios would be biased low (the mean of standard deviations is below the square
+    root of the mean variance) and swing by 0.1-0.2 between seed sets on the real clips.
     """
     scores = {t: {m: [] for m in MODELS} for t in targets}
     per_seed: dict[str, list] = {}
+    pooled: dict[str, list] = {m: [] for m in MODELS}
     first = None
     for k in range(n_seeds):
         gen = generate(models, train, len(train), seed + k, junction=junction)
         first = first or gen
+        for m in MODELS:
+            if m in gen:
+                pooled[m].append(gen[m])
         for t, Y in targets.items():
             for m in MODELS:
                 if m in gen:
@@ -82,6 +105,9 @@ def _generate_and_score(models, train, targets: dict, n_seeds, seed, pairs, junc
             for name, value in _measures(gen, train, fps).items():
                 per_seed.setdefault(name, []).append(value)
     means = {k: np.mean(v, axis=0) for k, v in per_seed.items()}
+    if fps is not None:
+        means.update({f"dispersion_{m}": measures.dispersion(np.concatenate(Ys), train)
+                      for m, Ys in pooled.items() if Ys})
     return scores, first, means
 
 
@@ -95,7 +121,6 @@ def _measures(gen: dict, Y: np.ndarray, fps: float) -> dict:
            "swings_ar2": measures.swing_rate(gen["ar2"], fps, reference=Y),
            "memorisation_ours": measures.memorisation(gen["ours"], Y),
            "memorisation_ar2": measures.memorisation(gen["ar2"], Y)}
-    out.update({f"dispersion_{m}": measures.dispersion(gen[m], Y) for m in MODELS})
     return out
 
 
@@ -151,9 +176,16 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
           and ``singleton_pieces``: share of our first generated trajectory's pieces drawn from
           one-member groups;
         - ``dispersion``: per generator, the standard deviation of each of the first six modes
-          against the training's, averaged over the seeds;
+          against the training's, of every seed's frames pooled; and ``piece_weighted``, the
+          training's own spread with every piece weighted equally against its frames'
+          (:func:`replicate.measures.piece_weighted_spread`), what a group model that weighs its
+          members equally can reach;
         - ``groups``: ``sizes`` (members per group), ``visited`` (groups our first generated
-          trajectory uses), ``unvisited_share`` (their share of the training pieces);
+          trajectory uses), ``unvisited_share`` (the unvisited groups' share of the training
+          pieces), ``p_unvisited`` (per group, the VLMM's probability that a label sequence as
+          long as that trajectory's never draws it, by :func:`miss_probabilities`) and
+          ``unexpected_unvisited`` (unvisited groups whose ``p_unvisited`` is under
+          :data:`RARE`: missed although the VLMM says they should appear);
         - ``segmentation``: ``modes``, ``nodes``, ``pieces``; ``timings`` (seconds).
     models : dict
         Fitted to the whole ``Y`` (:func:`replicate.pipeline.fit_models`).
@@ -191,6 +223,8 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
     sizes = np.bincount(bm.labels_, minlength=bm.n_groups_)
     drawn = first["labels"][first["starts"]]
     visited = np.unique(drawn)
+    unvisited = np.setdiff1d(np.arange(len(sizes)), visited)
+    p_miss = miss_probabilities(bm.vlmm_, len(drawn), rng=seed)
     seg = bm.segmentation_
     results = {
         "frames": len(Y), "fps": float(fps), "d": Y.shape[1],
@@ -208,9 +242,12 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
         "memorisation": {"ours": float(means["memorisation_ours"]), "ar2": float(means["memorisation_ar2"]),
                          "reference": measures.memorisation(held, train),
                          "singleton_pieces": float(np.mean(sizes[drawn] == 1))},
-        "dispersion": {m: means[f"dispersion_{m}"].tolist() for m in MODELS},
+        "dispersion": {**{m: means[f"dispersion_{m}"].tolist() for m in MODELS},
+                       "piece_weighted": measures.piece_weighted_spread(Y, bm.pieces_).tolist()},
         "groups": {"sizes": sizes.tolist(), "visited": len(visited),
-                   "unvisited_share": float(sizes[np.setdiff1d(np.arange(len(sizes)), visited)].sum() / sizes.sum())},
+                   "unvisited_share": float(sizes[unvisited].sum() / sizes.sum()),
+                   "p_unvisited": p_miss.tolist(),
+                   "unexpected_unvisited": [int(k) for k in unvisited if p_miss[k] < RARE]},
         "segmentation": {"modes": len(seg.modes), "nodes": len(seg.nodes), "pieces": len(bm.pieces_)},
         "timings": timings,
     }

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["junction_jumps", "high_frequency_ratio", "swing_rate", "memorisation", "dispersion",
-           "spread"]
+           "piece_weighted_spread", "spread"]
 
 
 def spread(Y: np.ndarray) -> float:
@@ -125,3 +125,33 @@ def dispersion(Y: np.ndarray, training: np.ndarray, modes: int = 6) -> np.ndarra
     Y, training = np.asarray(Y, float), np.asarray(training, float)
     k = min(modes, Y.shape[1])
     return Y[:, :k].std(axis=0) / training[:, :k].std(axis=0)
+
+
+def piece_weighted_spread(Y: np.ndarray, pieces: np.ndarray, modes: int = 6) -> np.ndarray:
+    """Per mode, the spread of ``Y`` with every piece weighted equally, against its frames' spread.
+
+    A generator that draws pieces as a group model weighs its members (each once, whatever its
+    length) reproduces about the first; the data have the second. Where long pieces carry the
+    large excursions (a long look-away), the ratio is well under 1, and so is the generator's
+    :func:`dispersion`.
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+    pieces : (n_pieces, 2) int ndarray
+        Inclusive (start, end) frames; a piece's frames are ``start .. end - 1`` (its end is the
+        next piece's start).
+    modes : int
+
+    Returns
+    -------
+    (min(modes, d),) ndarray
+        ``sqrt(piece-weighted / frame-weighted)`` mean squared deviation from the mean of ``Y``.
+    """
+    Y = np.asarray(Y, float)
+    pieces = np.asarray(pieces, int)
+    k = min(modes, Y.shape[1])
+    dev2 = (Y[:, :k] - Y[:, :k].mean(axis=0)) ** 2
+    cum = np.vstack([np.zeros(k), np.cumsum(dev2, axis=0)])
+    sums, frames = cum[pieces[:, 1]] - cum[pieces[:, 0]], pieces[:, 1] - pieces[:, 0]
+    return np.sqrt((sums / frames[:, None]).mean(axis=0) / (sums.sum(axis=0) / frames.sum()))
