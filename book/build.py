@@ -59,6 +59,9 @@ REAL_DIR = ROOT.parent / "shared" / "data" / "real"
 REAL_VIDEOS = (("cap12_edit", "R1"), ("cap13_edit2", "R2"))
 #: dlib-annotated frames per real clip (at most a third of its frames).
 REAL_ANNOTATED = 150
+#: The appearance page's accuracy check on the real clips: dlib marks every 5th frame, the
+#: multiples of 10 build the model and the others judge the tracker.
+REAL_EVERY = 5
 
 
 def retitle(notebook: Path, title: str) -> None:
@@ -82,6 +85,26 @@ def annotate_real(video: Path, folder: Path) -> Path:
         annotate_video(video, folder, count=REAL_ANNOTATED, progress=False)
         log(f"dlib annotated {video.name} into {folder} ({time.perf_counter() - t:.1f} s)")
     return folder
+
+
+def annotate_real_every(real_dir: Path | None, out: Path) -> dict:
+    """dlib's landmarks on every :data:`REAL_EVERY`-th frame of each real clip present, for the
+    appearance page's accuracy check; ``{name: [video, folder]}``, kept between builds."""
+    from replicate.annotate import annotate_video
+    from replicate.outputs import MARKER
+
+    found = {}
+    for name, _ in REAL_VIDEOS:
+        video = real_dir / f"{name}.mp4" if real_dir else None
+        if video is None or not video.is_file():
+            continue
+        folder = out / "real" / name / f"every{REAL_EVERY}"
+        if not (folder / MARKER).is_file():
+            t = time.perf_counter()
+            annotate_video(video, folder, every=REAL_EVERY, progress=False)
+            log(f"dlib annotated every {REAL_EVERY}th frame of {video.name} into {folder} ({time.perf_counter() - t:.1f} s)")
+        found[name] = [str(video), str(folder)]
+    return found
 
 
 def real_runs(src: Path, real_dir: Path | None, out: Path, book_params: dict) -> list[tuple[Path, dict]]:
@@ -249,12 +272,14 @@ def main(argv=None) -> int:
         if not data_dir.is_dir():
             raise BuildError(f"{data_dir}: no data folder; run `make data` first (or pass --data-dir)")
         t0 = t = time.perf_counter()
+        real_dir = Path(args.real_dir).resolve() if args.real_dir else None
+        book_params["real_annotations"] = annotate_real_every(real_dir, out)
         notebooks = stage_sources(src)
         check_toc(notebooks)
         log(f"staged sources in {src} ({time.perf_counter() - t:.1f} s)")
         for nb in notebooks:
             runs = (template_runs(src, data_dir, book_params)
-                    + real_runs(src, Path(args.real_dir).resolve() if args.real_dir else None, out, book_params)
+                    + real_runs(src, real_dir, out, book_params)
                     if nb == TEMPLATE else [(src / nb.relative_to(ROOT), book_params)])
             for target, params in runs:
                 t = time.perf_counter()

@@ -63,7 +63,7 @@ class DlibAnnotator:
 
 
 def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progress: bool = True,
-                   annotator: DlibAnnotator | None = None) -> np.ndarray:
+                   annotator: DlibAnnotator | None = None, every: int | None = None) -> np.ndarray:
     """Mark an evenly spread subset of a video's frames with dlib and write them as ``.pts`` files.
 
     Frame 0 is always among them (the tracker starts from it). The files are written into a
@@ -83,6 +83,9 @@ def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progre
     progress : bool
     annotator : DlibAnnotator, optional
         The landmarker to use (a new one by default; loading its model takes a second).
+    every : int, optional
+        Annotate frames ``0, every, 2 every, ...`` instead (``count`` is then ignored): for
+        judging a tracker on the frames between those a model is built from.
 
     Returns
     -------
@@ -100,16 +103,22 @@ def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progre
     from .outputs import output_folder
     from .video import VideoReader
 
-    if count < 2:
+    if every is None and count < 2:
         raise InputError(f"count={count}: annotate at least 2 frames (an appearance model needs 2)")
+    if every is not None and not (int(every) == every and every >= 1):
+        raise InputError(f"every={every} must be a positive whole number of frames")
     reader = VideoReader(video)
     n = len(reader)
-    wanted = np.unique(np.round(np.linspace(0, n - 1, max(2, min(count, n // 3)))).astype(int))
+    if every is None:
+        wanted = np.unique(np.round(np.linspace(0, n - 1, max(2, min(count, n // 3)))).astype(int))
+    else:
+        wanted = np.arange(0, n, int(every))
     annotate = annotator or DlibAnnotator()
     found, tried = [], 0
-    with output_folder(out_dir, "annotate") as tmp:
-        frames = reader.read(wanted)
-        for i, frame in zip(tqdm(wanted, desc="annotating", unit="frame", disable=not progress), frames):
+    frames = reader.read(wanted)
+    with output_folder(out_dir, "annotate") as tmp, \
+            tqdm(wanted, desc="annotating", unit="frame", disable=not progress) as bar:
+        for i, frame in zip(bar, frames):
             points = annotate(frame)
             tried += 1
             if points is None:

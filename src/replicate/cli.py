@@ -112,10 +112,12 @@ def _annotate(video, folder: Path, count: int, quiet: bool) -> np.ndarray:
 
 def _track(args, annotations):
     from . import pipeline
+    from .aam.capacity import describe
 
     fitter, tracked, fps = pipeline.track_video(args.video, annotations, progress=not args.quiet,
                                                 index_base=args.index_base)
-    report = pipeline.tracking_report(tracked)
+    report = {**pipeline.tracking_report(tracked), "capacity": fitter.model.capacity_}
+    _log(args, describe(fitter.model.capacity_))
     _warn(report["warning"])
     return fitter, tracked, fps, report
 
@@ -402,7 +404,10 @@ def main(argv=None) -> int:
             warnings.simplefilter("ignore", RuntimeWarning)
             args.func(args)
     except Interrupted as sig:
-        print(f"replicate: stopped by {sig}; no partial output was left", file=sys.stderr)
+        # a signal landing while a progress bar draws its first line leaves that line open:
+        # return to its start (and, on a terminal, clear it) so the message stands alone
+        restart = "\r\x1b[K" if sys.stderr.isatty() else "\r"
+        print(f"{restart}replicate: stopped by {sig}; no partial output was left", file=sys.stderr)
         return 128 + sig.signum
     except (CLIError, InputError, OSError) as err:
         print(f"replicate: error: {_one_line(err)}", file=sys.stderr)

@@ -438,6 +438,48 @@ def basin_plot(basin: dict):
     return fig
 
 
+def capacity_curves(capacities: dict):
+    """The capacity validation of each model: held-out point error against parameters.
+
+    Parameters
+    ----------
+    capacities : dict
+        Name to a model's ``capacity_`` (:func:`replicate.aam.build_from_annotations`); models
+        whose capacity was not validated are left out.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per model: every setting tried (filled within the speed budget, hollow beyond
+        it), the shape model's own floor for each (grey), the defaults ringed, the choice starred.
+    """
+    import matplotlib.pyplot as plt
+
+    from .aam.capacity import DEFAULTS
+
+    shown = {k: c for k, c in capacities.items() if c.get("how") == "validated"}
+    fig, axes = plt.subplots(1, max(1, len(shown)), figsize=(3.6 * max(1, len(shown)), 3.0), squeeze=False)
+    for a, (name, cap) in zip(axes[0], shown.items()):
+        rows = cap["curve"]
+        x = np.array([r["n_params"] for r in rows])
+        err = 100 * np.array([r["error_mean"] for r in rows])
+        ok = np.array([r["within_budget"] for r in rows])
+        a.scatter(x[ok], err[ok], color="C0", label="within budget")
+        a.scatter(x[~ok], err[~ok], facecolors="none", edgecolors="C0", label="too slow")
+        a.scatter(x, 100 * np.array([r["floor_mean"] for r in rows]), color="0.6", marker="_", s=80,
+                  label="shape model's floor")
+        pick = lambda st: next(i for i, r in enumerate(rows) if all(r[k] == v for k, v in st.items()))
+        d, c = pick(DEFAULTS), pick(cap["settings"])
+        a.scatter([x[d]], [err[d]], s=160, facecolors="none", edgecolors="C1", label="defaults")
+        a.scatter([x[c]], [err[c]], s=120, marker="*", color="C3", label="chosen")
+        a.set_title(name)
+        a.set_xlabel("appearance parameters")
+    axes[0, 0].set_ylabel("held-out point error (% IOD)")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 # --- behaviour -------------------------------------------------------------------------------------
 
 def acceleration_spectrum(trajectories: dict, fps: float, mode: int = 0, ax=None):

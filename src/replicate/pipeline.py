@@ -81,7 +81,7 @@ def track_video(video, annotations, progress: bool = False, index_base: int = 0)
     """
     import itertools
 
-    fitter, frames, shapes = build_from_annotations(video, annotations, index_base=index_base)
+    fitter, frames, shapes = build_from_annotations(video, annotations, index_base=index_base, progress=progress)
     reader = VideoReader(video)
     tracker = AAMTracker(fitter)
     start = int(frames[0])
@@ -283,8 +283,9 @@ def render_trajectory(fitter: AAMFitter, Y: np.ndarray, T: np.ndarray, size: tup
 
     model = fitter.model
     path = Path(path)
-    with VideoWriter(path, fps, size) as out:
-        for c in tqdm(Y, desc=f"rendering {path.name}", unit="frame", disable=not progress):
+    with VideoWriter(path, fps, size) as out, tqdm(Y, desc=f"rendering {path.name}", unit="frame",
+                                                   disable=not progress) as bar:
+        for c in bar:
             grey = model.synthesise(c, T, size, background=float(offset), gain=gain, offset=offset)
             out.write(cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR))
     return path

@@ -79,6 +79,9 @@ class AAM:
         The reference frame and its sampling pattern.
     training_params_ : (n_images, n_params) ndarray
         The appearance parameters ``c`` of the training frames.
+    capacity_ : dict
+        Set by :func:`replicate.aam.build_from_annotations`: how the capacity was chosen, with
+        the validation curve (:class:`replicate.aam.capacity.CapacityResult`).
     """
 
     def __init__(self, shape_variance: float = 0.98, texture_variance: float = 0.98,
@@ -244,7 +247,8 @@ class AAM:
                   **self.combined_pca_.to_arrays("combined_")}
         meta = {"shape_variance": self.shape_variance, "texture_variance": self.texture_variance,
                 "combined_variance": self.combined_variance, "n_pixels": self.n_pixels,
-                "smoothing": self.smoothing, "shape_weight": self.shape_weight_}
+                "smoothing": self.smoothing, "shape_weight": self.shape_weight_,
+                "capacity": getattr(self, "capacity_", None)}
         return arrays, meta
 
     @classmethod
@@ -259,6 +263,8 @@ class AAM:
         model.texture_pca_ = PCA.from_arrays(arrays, "texture_")
         model.combined_pca_ = PCA.from_arrays(arrays, "combined_")
         model.shape_weight_ = meta["shape_weight"]
+        if meta.get("capacity") is not None:
+            model.capacity_ = meta["capacity"]
         model.frame_ = ReferenceFrame(model.mean_shape_, model.triangles_)
         model._precompute()
         return model

@@ -174,27 +174,35 @@ class AAMTracker:
         """
         from tqdm import tqdm
 
-        model, f = self.fitter.model, self.fitter
         out: dict[str, list] = {k: [] for k in ("c", "T", "shapes", "errors", "global_search",
                                                 "lost", "n_iterations", "gain", "offset")}
         c = T = None
-        for i, frame in enumerate(tqdm(frames, total=n_frames, desc="tracking", unit="frame", disable=not progress)):
-            grey = model.prepare(frame)
-            if i == 0:
-                enc = model.encode(grey, first_shape, prepared=True)
-                c, T = enc["c"], enc["T"]
-            result = f.fit(grey, c, T)
-            searched = result.error > self.threshold
-            if searched:
-                best = self.global_search(grey, c, T)
-                if best.error < result.error:
-                    result = best
-            c, T = result.c, result.T
-            for key, value in (("c", c), ("T", T), ("shapes", result.shape), ("errors", result.error),
-                               ("global_search", searched), ("lost", result.error > self.threshold),
-                               ("n_iterations", result.n_iterations),
-                               ("gain", result.gain), ("offset", result.offset)):
-                out[key].append(value)
+        # the bar closes (ends its line) however the loop ends, a signal included
+        with tqdm(frames, total=n_frames, desc="tracking", unit="frame", disable=not progress) as bar:
+            for i, frame in enumerate(bar):
+                c, T = self._track_frame(i, frame, first_shape, c, T, out)
         if c is None:
             raise InputError("the video has no frames to track")
         return TrackResult(**{k: np.array(v) for k, v in out.items()})
+
+    def _track_frame(self, i: int, frame: np.ndarray, first_shape: np.ndarray, c, T, out: dict):
+        """Fit frame ``i`` from the previous result ``(c, T)`` (frame 0 from ``first_shape``),
+        searching globally when the fit fails; append to ``out`` and return the new ``(c, T)``."""
+        model, f = self.fitter.model, self.fitter
+        grey = model.prepare(frame)
+        if i == 0:
+            enc = model.encode(grey, first_shape, prepared=True)
+            c, T = enc["c"], enc["T"]
+        result = f.fit(grey, c, T)
+        searched = result.error > self.threshold
+        if searched:
+            best = self.global_search(grey, c, T)
+            if best.error < result.error:
+                result = best
+        c, T = result.c, result.T
+        for key, value in (("c", c), ("T", T), ("shapes", result.shape), ("errors", result.error),
+                           ("global_search", searched), ("lost", result.error > self.threshold),
+                           ("n_iterations", result.n_iterations),
+                           ("gain", result.gain), ("offset", result.offset)):
+            out[key].append(value)
+        return c, T
