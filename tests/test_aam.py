@@ -230,3 +230,42 @@ def test_face_detector_finds_a_face_lost_far_away(trained, clip, truth):
     seeing = AAMTracker(trained).global_search(grey, zero, T)
     assert landmark_errors(blind.shape[None], truth[60][None])[0] > 0.05
     assert landmark_errors(seeing.shape[None], truth[60][None])[0] < 0.03
+
+
+# --- colour and the scene ---------------------------------------------------------------------------
+
+def test_colour_synthesis_reproduces_a_training_frame(trained, clip):
+    """A training frame's own parameters, drawn in colour at its pose over the frame itself,
+    give back its face region within 12 levels RMS (of 255) in every channel; the pixels away
+    from the face are the background's, unchanged."""
+    from replicate.landmarks import read_annotation_folder
+
+    model = trained.model
+    frames, shapes = read_annotation_folder(clip / "annotations")
+    i = len(frames) // 2
+    frame = VideoReader(clip / "video.mp4").read([frames[i]])[0]
+    enc = model.encode(frame, shapes[i])
+    drawn = model.synthesise_colour(enc["c"], enc["T"], frame, gain=enc["gain"], offset=enc["offset"])
+    assert drawn.shape == frame.shape and drawn.dtype == np.uint8
+    _, inside = warp_mesh(np.zeros(model.frame_.mask.shape, np.float32), model.frame_.points,
+                          model.shape(enc["c"], enc["T"]), model.triangles_, frame.shape[:2])
+    diff = drawn[inside].astype(float) - frame[inside]
+    rms = np.sqrt((diff ** 2).mean(axis=0))
+    assert (rms < 12).all(), rms
+    # a flat, off-face colour would not do: the synthesis carries the face's colours
+    assert np.sqrt(((frame[inside] - frame[inside].mean(axis=0)) ** 2).mean(axis=0)).min() > 2 * rms.max()
+    far = np.ones(frame.shape[:2], bool)
+    x0, y0 = shapes[i].min(axis=0).astype(int) - 10
+    x1, y1 = shapes[i].max(axis=0).astype(int) + 10
+    far[max(y0, 0):y1, max(x0, 0):x1] = False
+    np.testing.assert_array_equal(drawn[far], frame[far])
+
+
+def test_training_frames_must_all_be_colour_or_all_grey(clip):
+    from replicate.landmarks import read_annotation_folder
+
+    frames, shapes = read_annotation_folder(clip / "annotations")
+    images = list(VideoReader(clip / "video.mp4").read(frames[:4]))
+    images[2] = images[2][..., 0]
+    with pytest.raises(ValueError, match="a grey frame, but the first is 3-channel colour"):
+        AAM().fit(images, shapes[:4])

@@ -126,6 +126,7 @@ def _track(args, annotations):
 
 def cmd_run(args) -> None:
     from . import pipeline
+    from .video import VideoReader
     from .evaluation import evaluate
     from .io import write_npz_atomic
 
@@ -139,10 +140,14 @@ def cmd_run(args) -> None:
         results, models, gen = evaluate(Y, fps, n_seeds=args.seeds, seed=args.seed, junction=args.junction,
                                         n_groups=args.groups)
         n_render = min(len(Y), max(1, round(args.seconds * fps)))
-        size = _video_size(args.video)
-        for m in ("ours", "ours_no_residuals", "ar2"):
-            pipeline.render_trajectory(fitter, gen[m][:n_render], tracked.T.mean(axis=0), size,
-                                       work / f"generated-{m}.mp4", fps, progress=not args.quiet)
+        if args.pose:
+            moving = pipeline.generate_with_pose(Y, tracked.T, fps, n_render, args.seed, junction=args.junction,
+                                                 n_groups=args.groups)
+            shown = {m: moving[m] for m in pipeline.RENDERED if m in moving}
+        else:
+            shown = {m: (gen[m][:n_render], None) for m in pipeline.RENDERED}
+        pipeline.render_in_scene(fitter, VideoReader(args.video), tracked, shown, work, fps, prefix="generated-",
+                                 progress=not args.quiet)
         write_npz_atomic(work / "trajectories.npz", dict(training=Y, fps=fps, labels=gen["labels"], starts=gen["starts"],
                                                          **{m: gen[m] for m in pipeline.MODELS}))
         fitter.save(work / "aam")
@@ -160,13 +165,6 @@ def cmd_run(args) -> None:
             print(f"  {m:5s} position {s['position']['mean']:.3f} ± {s['position']['spread']:.3f}   "
                   f"speed {s['speed']['mean']:.3f} ± {s['speed']['spread']:.3f}")
     print(f"results in {out}")
-
-
-def _video_size(video) -> tuple[int, int]:
-    from .video import VideoReader
-
-    w, h = VideoReader(video).size
-    return w - w % 2, h - h % 2
 
 
 def cmd_report(args) -> None:
@@ -189,7 +187,7 @@ def cmd_report(args) -> None:
         params = dict(video=str(Path(args.video).resolve()), annotations=str(Path(annotations).resolve()),
                       name=name, label=name, reference_video="", reference_annotations="",
                       n_groups=args.groups, seed=args.seed, n_seeds=args.seeds, junction=args.junction,
-                      render_seconds=args.seconds,
+                      render_seconds=args.seconds, render_pose=args.pose,
                       index_base=args.index_base,
                       results_dir=str(work / "results"), static_dir=str(src / "_static"))
         _log(args, f"running {template.name} with papermill")
@@ -353,6 +351,9 @@ def _parser() -> argparse.ArgumentParser:
         s.add_argument("--seeds", type=_at_least(1), default=5, help="generated trajectories per model (5)")
         junction(s)
         s.add_argument("--seconds", type=_duration, default=60.0, help="length of the rendered videos (60)")
+        s.add_argument("--pose", action="store_true",
+                       help="generate the head's motion with its appearance for the rendered videos "
+                            "(the scores stay on the appearance parameters)")
 
     inputs(add("run", cmd_run, "track, fit our model and AR(2), generate, score, render"))
     inputs(add("report", cmd_report, "run the book's per-video notebook on VIDEO and build an HTML report"))

@@ -13,6 +13,7 @@ Cootes, Edwards & Taylor, "Active appearance models", ECCV 1998; Bettinger & Coo
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from ..errors import InputError
@@ -41,6 +42,10 @@ def _validate(images, shapes, names):
         if im.shape[:2] != size:
             raise InputError(f"{name}: frame of size {im.shape[1]}x{im.shape[0]}, but the first is "
                              f"{size[1]}x{size[0]}; every training frame must have the same size")
+        if im.shape[2:] != images[0].shape[2:]:
+            kind = lambda a: f"{a.shape[2]}-channel colour" if a.ndim == 3 else "grey"
+            raise InputError(f"{name}: a {kind(im)} frame, but the first is {kind(images[0])}; the "
+                             "training frames must all be colour (BGR) or all grey")
         if not np.isfinite(pts).all():
             raise InputError(f"{name}: its annotation has NaN or infinite coordinates")
         if np.ptp(pts, axis=0).min() < 1:
@@ -79,6 +84,10 @@ class AAM:
         The reference frame and its sampling pattern.
     training_params_ : (n_images, n_params) ndarray
         The appearance parameters ``c`` of the training frames.
+    colour_mean_ : (n_samples, 3) ndarray
+    colour_A_ : (n_params, n_samples, 3) ndarray
+        The colour texture (BGR) as a linear function of ``c``, regressed on the training frames
+        (:meth:`colour_texture`, :meth:`synthesise_colour`).
     capacity_ : dict
         Set by :func:`replicate.aam.build_from_annotations`: how the capacity was chosen, with
         the validation curve (:class:`replicate.aam.capacity.CapacityResult`).
@@ -136,7 +145,28 @@ class AAM:
         self.combined_pca_ = PCA(self.combined_variance).fit(np.c_[self.shape_weight_ * b_s, b_g])
         self.training_params_ = self.combined_pca_.transform(np.c_[self.shape_weight_ * b_s, b_g])
         self._precompute()
+        self.colour_mean_, self.colour_A_ = self._colour_model(images, shapes, sampled)
         return self
+
+    def _colour_model(self, images, shapes, sampled) -> tuple[np.ndarray, np.ndarray]:
+        """The colour texture as a linear function of ``c``: ``(n_samples, 3)`` BGR at ``c = 0``
+        and ``(n_params, n_samples, 3)``, both in units of each frame's grey normalisation.
+
+        The search runs on grey levels; the colours are regressed on the training frames'
+        parameters by least squares, so that the same ``c`` renders in colour."""
+        colour = []
+        for image, pts, (_, gain, offset) in zip(images, shapes, sampled):
+            bgr = image if image.ndim == 3 else np.repeat(image[..., None], 3, axis=-1)
+            pos = self.frame_.positions(pts).astype(np.float32)
+            values = cv2.remap(bgr.astype(np.float32), pos[None, :, 0], pos[None, :, 1], cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REPLICATE)[0]
+            colour.append(((values - offset) / max(gain, 1e-6)).ravel())
+        colour = np.asarray(colour)
+        c = self.training_params_
+        c_mean, colour_mean = c.mean(axis=0), colour.mean(axis=0)
+        A = np.linalg.lstsq(c - c_mean, colour - colour_mean, rcond=None)[0] if len(c) > 1 and c.shape[1] \
+            else np.zeros((c.shape[1], colour.shape[1]))
+        return (colour_mean - c_mean @ A).reshape(-1, 3), A.reshape(c.shape[1], -1, 3)
 
     @property
     def n_params(self) -> int:
@@ -210,6 +240,36 @@ class AAM:
         b = np.r_[self.shape_weight_ * self.shape_pca_.transform(x), self.texture_pca_.transform(g)]
         return {"c": self.combined_pca_.transform(b), "T": T, "gain": gain, "offset": offset}
 
+    def colour_texture(self, c: np.ndarray) -> np.ndarray:
+        """Colour texture ``(n_samples, 3)`` (BGR, in normalised grey units) of ``c`` ``(n_params,)``."""
+        return self.colour_mean_ + np.tensordot(np.asarray(c, float), self.colour_A_, axes=1)
+
+    def synthesise_colour(self, c: np.ndarray, T: np.ndarray, background: np.ndarray,
+                          gain: float = 40.0, offset: float = 128.0) -> np.ndarray:
+        """Render the face of parameters ``c`` placed by ``T`` in colour over ``background``.
+
+        Parameters
+        ----------
+        c : (n_params,) ndarray
+        T : (2, 3) ndarray
+        background : (height, width, 3) uint8 ndarray
+            The scene (:func:`replicate.scene.background_plate`); its size is the frame's.
+        gain, offset : float
+            As in :meth:`synthesise` (the frame's grey normalisation).
+
+        Returns
+        -------
+        (height, width, 3) uint8 ndarray
+            The face's edge is feathered over about a pixel into the background.
+        """
+        tex = gain * self.colour_texture(c) + offset
+        ref = np.dstack([self.frame_.to_image(tex[:, k], extend=True) for k in range(3)])
+        h, w = background.shape[:2]
+        face, mask = warp_mesh(ref, self.frame_.points, self.shape(c, T), self.triangles_, (h, w))
+        alpha = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 1.0) * mask
+        out = background.astype(np.float32) * (1 - alpha[..., None]) + face * alpha[..., None]
+        return np.clip(np.round(out), 0, 255).astype(np.uint8)
+
     def synthesise(self, c: np.ndarray, T: np.ndarray, size: tuple[int, int],
                    background: np.ndarray | float = 0.0, gain: float = 40.0, offset: float = 128.0) -> np.ndarray:
         """Render the face of parameters ``c`` placed by ``T`` into a grey frame.
@@ -242,7 +302,8 @@ class AAM:
     def to_arrays(self) -> tuple[dict[str, np.ndarray], dict]:
         """The fitted model as named arrays and JSON-safe settings."""
         arrays = {"mean_shape": self.mean_shape_, "triangles": self.triangles_,
-                  "training_params": self.training_params_,
+                  "training_params": self.training_params_, "colour_mean": self.colour_mean_,
+                  "colour_A": self.colour_A_,
                   **self.shape_pca_.to_arrays("shape_"), **self.texture_pca_.to_arrays("texture_"),
                   **self.combined_pca_.to_arrays("combined_")}
         meta = {"shape_variance": self.shape_variance, "texture_variance": self.texture_variance,
@@ -259,6 +320,7 @@ class AAM:
         model.mean_shape_ = arrays["mean_shape"]
         model.triangles_ = arrays["triangles"].astype(np.int64)
         model.training_params_ = arrays["training_params"]
+        model.colour_mean_, model.colour_A_ = arrays["colour_mean"], arrays["colour_A"]
         model.shape_pca_ = PCA.from_arrays(arrays, "shape_")
         model.texture_pca_ = PCA.from_arrays(arrays, "texture_")
         model.combined_pca_ = PCA.from_arrays(arrays, "combined_")
