@@ -1,10 +1,11 @@
 """Benchmark: build an AAM from the sparse annotations and track every frame, on one core.
 
-Prints the build time (model and fitter), the tracking speed in frames per second and the time
-per search iteration, and the accuracy against the ground-truth landmarks (mean, 95th
-percentile, longest run above 5% of the inter-ocular distance, global searches), for each
-synthetic video in data/synth (run `make data` first). Targets: build within 10 s, tracking at
-least 200 frames/s.
+Prints the build time (capacity validation, model and fitter), the chosen capacity, the
+tracking speed in frames per second on one core and the time per search iteration, and the
+accuracy against the ground-truth landmarks (mean, 95th percentile, longest run above 5% of the
+inter-ocular distance, global searches), for each synthetic video in data/synth (run `make data`
+first), and for the dialog upscaled to 720x576 (frames and annotations, in memory). Targets:
+tracking at least 250 frames/s on the 320x240 dialog and 200 frames/s at 720x576, one core.
 
     python bench/aam_speed.py [--data data/synth] [--frames N]
 """
@@ -28,6 +29,23 @@ from replicate.video import VideoReader  # noqa: E402
 cv2.setNumThreads(1)
 
 
+def report(name, fitter, build, frames, truth):
+    """Track ``frames`` from ``truth[0]`` and print the figures for one video."""
+    t = time.perf_counter()
+    result = AAMTracker(fitter).track(frames, truth[0], progress=False)
+    track = time.perf_counter() - t
+    err = landmark_errors(result.shapes, truth)
+    iters = result.n_iterations.sum()
+    m = fitter.model
+    st = m.capacity_["settings"]
+    print(f"{name}: built in {build:.1f} s (capacity {m.capacity_['how']}: shape/texture/combined "
+          f"{st['shape_variance']}/{st['texture_variance']}/{st['combined_variance']}, {m.n_params} params, "
+          f"{m.frame_.n_samples} samples); tracked {len(frames)} frames at {len(frames) / track:.0f} frames/s on one "
+          f"core, {1e3 * track / max(iters, 1):.2f} ms per iteration; error mean {100 * err.mean():.2f}%, "
+          f"p95 {100 * np.percentile(err, 95):.2f}%, max {100 * err.max():.2f}% of the inter-ocular distance; "
+          f"longest run above 5%: {longest_run(err > 0.05)} frames; global searches: {int(result.global_search.sum())}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", default=str(Path(__file__).resolve().parent.parent / "data" / "synth"))
@@ -38,27 +56,31 @@ def main():
         if not (folder / "video.mp4").is_file():
             print(f"{scenario}: no data in {folder}; run `make data`")
             continue
-        t = time.perf_counter()
-        fitter, frames, _ = build_from_annotations(folder / "video.mp4", folder / "annotations")
-        build = time.perf_counter() - t
         reader = VideoReader(folder / "video.mp4")
         n = min(args.frames or len(reader), len(reader))
+        frames = list(itertools.islice(reader, n))          # decoded first: decoding is not tracking
         truth = np.load(folder / "landmarks.npy")[:n]
-        t = time.perf_counter()                             # decoding is not tracking: time it apart
-        for _ in itertools.islice(reader, n):
-            pass
-        decode = time.perf_counter() - t
         t = time.perf_counter()
-        result = AAMTracker(fitter).track(itertools.islice(reader, n), truth[0], n_frames=n, progress=False)
-        track = time.perf_counter() - t - decode
-        err = landmark_errors(result.shapes, truth)
-        iters = result.n_iterations.sum()
-        print(f"{scenario}: built from {len(frames)} frames in {build:.1f} s "
-              f"({fitter.model.n_params} params, {fitter.model.frame_.n_samples} samples); "
-              f"tracked {n} frames at {n / track:.0f} frames/s, {1e3 * track / max(iters, 1):.2f} ms per iteration; "
-              f"error mean {100 * err.mean():.2f}%, p95 {100 * np.percentile(err, 95):.2f}%, "
-              f"max {100 * err.max():.2f}% of the inter-ocular distance; longest run above 5%: "
-              f"{longest_run(err > 0.05)} frames; global searches: {int(result.global_search.sum())}")
+        fitter, _, _ = build_from_annotations(folder / "video.mp4", folder / "annotations")
+        report(f"{scenario} ({reader.size[0]}x{reader.size[1]})", fitter, time.perf_counter() - t, frames, truth)
+        if scenario == "dialog":
+            large(folder, frames[:1000], truth[:1000])
+
+
+def large(folder, frames, truth, size=(720, 576)):
+    """The dialog upscaled to ``size``: its annotated frames and landmarks, and ``frames``."""
+    from replicate.aam.build import build_model
+    from replicate.landmarks import read_annotation_folder
+
+    h, w = frames[0].shape[:2]
+    k = np.array([size[0] / w, size[1] / h])
+    up = lambda f: cv2.resize(f, size, interpolation=cv2.INTER_LINEAR)
+    annotated, shapes = read_annotation_folder(folder / "annotations")
+    t = time.perf_counter()
+    images = [up(f) for f in VideoReader(folder / "video.mp4").read(annotated)]
+    fitter = build_model(images, shapes * k)
+    report(f"dialog ({size[0]}x{size[1]}, upscaled)", fitter, time.perf_counter() - t, [up(f) for f in frames],
+           truth * k)
 
 
 if __name__ == "__main__":
