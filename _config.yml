@@ -37,9 +37,6 @@ parse:
     - substitution
     - deflist
 
-# Math: Sphinx's default MathJax (loaded from a CDN) is left in place for now; pages with math need
-# the network to render it, and an offline browser check will see the request. Bundle MathJax into
-# _static and set sphinx.config.mathjax_path if the book must render math offline.
 
 html:
   favicon: ""
@@ -81,6 +78,9 @@ sphinx:
     # Markdown printed by code cells (tables) is parsed as MyST.
     nb_render_markdown_format: myst
     html_show_copyright: false
+    # Math renders offline: book/build.py copies MathJax (the django-static-mathjax package) into
+    # _static/mathjax/; a relative mathjax_path is relative to _static.
+    mathjax_path: mathjax/tex-chtml.js
 # Videos: notebooks copy their MP4s into <book>/_static/videos/ (replicate.figures.publish_video).
 # Jupyter Book adds a _static folder that exists at build time to html_static_path by itself, so
 # they land in _build/html/_static/videos/ and the pages' relative <video src> URLs resolve.

@@ -5,6 +5,7 @@
 format: jb-book
 root: book/intro
 chapters:
+  - file: book/method
   - file: book/synthetic_faces
   - file: book/appearance_model
   - file: book/table1

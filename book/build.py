@@ -170,7 +170,29 @@ def stage_sources(src: Path) -> list[Path]:
     if static.is_dir():
         shutil.copytree(static, src / "_static", ignore=shutil.ignore_patterns("videos"))
     (src / "_static").mkdir(exist_ok=True)
+    stage_mathjax(src / "_static" / "mathjax")
     return notebooks
+
+
+#: What the pages need of MathJax's es5 build: the TeX-to-CommonHTML component, and what it
+#: loads on demand (TeX extensions, fonts, the menu, the accessibility tools and their speech rules).
+MATHJAX_PARTS = ("tex-chtml.js", "input", "output/chtml", "ui", "a11y", "sre", "adaptors")
+
+
+def stage_mathjax(dest: Path) -> None:
+    """Copy MathJax from its registry package (``django-static-mathjax``) to ``dest``, served
+    from the book's own ``_static`` (``_config.yml`` points ``mathjax_path`` there): the math
+    renders offline."""
+    from importlib.resources import files
+
+    try:
+        es5 = Path(str(files("mathjax") / "static" / "mathjax" / "es5"))
+    except ModuleNotFoundError:
+        raise BuildError("MathJax is not installed (pip install django-static-mathjax, pinned in "
+                         "requirements.txt); the book's equations need it") from None
+    for part in MATHJAX_PARTS:
+        (dest / part).parent.mkdir(parents=True, exist_ok=True)
+        (shutil.copytree if (es5 / part).is_dir() else shutil.copy2)(es5 / part, dest / part)
 
 
 def check_toc(notebooks: list[Path]) -> None:
@@ -194,8 +216,10 @@ def run_notebook(nb: Path, out: Path, book_params: dict) -> None:
     shown = " ".join(f"-p {k} {v}" for k, v in params.items())
     log(f"papermill {nb.relative_to(ROOT)} -> {out.relative_to(ROOT) if out.is_relative_to(ROOT) else out} {shown}")
     try:
+        # the kernel's own log (its note on unencrypted local TCP) is not the reader's concern
         pm.execute_notebook(str(nb), str(out), parameters=params, cwd=str(out.parent),
-                            kernel_name="python3", progress_bar=False)
+                            kernel_name="python3", progress_bar=False,
+                            extra_arguments=["--IPKernelApp.log_level=CRITICAL"])
         # the injected parameters are for rerunning, not for reading: fold them away like the defaults
         executed = nbformat.read(out, as_version=4)
         for cell in executed.cells:

@@ -2,7 +2,8 @@
 
 Every page is loaded, in an iframe of a small harness page, by ``chromium --headless``; the
 harness reports, per page, the images that failed to load, the videos that could not read their
-metadata, and every resource fetched over the network (the book must work offline). A static scan
+metadata, the equations MathJax did not typeset, and every resource fetched over the network (the
+book must work offline). A static scan
 of the HTML for remote ``src``/``href`` of scripts, styles, images and media completes it.
 
     python book/check_html.py [_build/html]
@@ -36,6 +37,10 @@ async function check(page) {
   const videos = [...doc.querySelectorAll('video')];
   for (let t = 0; t < 40 && videos.some(v => v.readyState < 1 && !v.error); t++) await wait(100);
   await wait(300);
+  // MathJax typesets asynchronously: every .math element Sphinx wrote should get an mjx-container
+  const maths = doc.querySelectorAll('.math').length;
+  const typeset = () => doc.querySelectorAll('.math mjx-container').length;
+  for (let t = 0; t < 100 && typeset() < maths; t++) await wait(100);
   const images = [...doc.images];
   const result = {
     page: page,
@@ -46,6 +51,8 @@ async function check(page) {
     h264: videos.length ? videos[0].canPlayType('video/mp4; codecs="avc1.42E01E"') : '',
     remote: frame.contentWindow.performance.getEntriesByType('resource').map(e => e.name).filter(n => /^(https?|wss?):/.test(n)),
     title: doc.title,
+    math: maths,
+    typeset: typeset(),
   };
   frame.remove();
   return result;
@@ -111,8 +118,11 @@ def check(html_dir: Path) -> list[str]:
         problems += [f"{r['page']}: image did not load: {s}" for s in r["bad_images"]]
         problems += [f"{r['page']}: video did not load: {s}" for s in r["bad_videos"]]
         problems += [f"{r['page']}: fetched from the network: {s}" for s in r["remote"]]
+        if r["typeset"] < r["math"]:
+            problems.append(f"{r['page']}: MathJax typeset {r['typeset']} of its {r['math']} equations")
         print(f"[check] {r['page']}: {r['images']} images, {r['videos']} videos"
-              + (f" (H.264: {r['h264'] or 'no'})" if r["videos"] else ""), file=sys.stderr)
+              + (f" (H.264: {r['h264'] or 'no'})" if r["videos"] else "")
+              + (f", {r['typeset']} of {r['math']} equations typeset" if r["math"] else ""), file=sys.stderr)
     return problems
 
 

@@ -29,7 +29,8 @@ def run(workdir: Path) -> dict:
         render_sequence(scenario, workdir / "data" / f"{scenario}-take2", seed=2, n_frames=frames, progress=False)
         data = workdir / "data"
         pm.execute_notebook(str(ROOT / "book" / "behaviour_video.ipynb"), str(workdir / f"video_{scenario}.ipynb"),
-                            cwd=str(workdir), kernel_name="python3", progress_bar=False, parameters=dict(
+                            cwd=str(workdir), kernel_name="python3", progress_bar=False,
+                            extra_arguments=["--IPKernelApp.log_level=CRITICAL"], parameters=dict(
                                 video=str(data / scenario / "video.mp4"), annotations=str(data / scenario / "annotations"),
                                 name=scenario, label=label, reference_video=str(data / f"{scenario}-take2" / "video.mp4"),
                                 reference_annotations=str(data / f"{scenario}-take2" / "annotations"),

@@ -1,6 +1,7 @@
 """The whole book builds strictly (warnings are errors) from short synthetic videos, and its pages
 pass the browser check, as `make book` builds it at the paper's sizes."""
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -22,7 +23,12 @@ def test_book_builds_strictly(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     html = tmp_path / "_build" / "html" / "book"
-    for page in ("synthetic_faces", "appearance_model", "table1", "video_no", "video_expressions",
+    # the method page's equations are typeset by the book's own MathJax, with no request leaving
+    # the machine (the browser check fails the build otherwise)
+    typeset = re.search(r"book/method\.html: .*?(\d+) of (\d+) equations typeset", r.stderr)
+    assert typeset and int(typeset.group(1)) == int(typeset.group(2)) > 10, r.stderr[-2000:]
+    assert (html / "_static" / "mathjax" / "tex-chtml.js").is_file()
+    for page in ("method", "synthetic_faces", "appearance_model", "table1", "video_no", "video_expressions",
                  "video_dialog", "real_footage", "video_cap12_edit", "video_cap13_edit2", "interpretations"):
         assert (html / f"{page}.html").is_file(), page
     assert "V3: dialog" in (html / "video_dialog.html").read_text()
