@@ -50,6 +50,16 @@ def test_run_writes_everything(clip, tmp_path):
         assert (out / name).is_file(), name
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result"]
     assert results["tracking"]["warning"] is None and results["tracking"]["global_searches"] == 0
+    assert results["tracking"]["capacity"]["how"] == "validated"
+    # compare reads the run's trajectories: training against ours by default, or any by name
+    traj = out / "trajectories.npz"
+    ours = json.loads(replicate("compare", traj, traj, "--json").stdout)
+    assert ours["position"]["mu"] == pytest.approx(results["scores"]["training"]["ours"]["position"]["mu"])
+    ar2 = json.loads(replicate("compare", traj, f"{traj}:ar2", "--json").stdout)
+    assert ar2["speed"]["mu"] == pytest.approx(results["scores"]["training"]["ar2"]["speed"]["mu"])
+    assert json.loads(replicate("compare", f"{traj}:ours", f"{traj}:ours", "--json").stdout)["speed"]["mu"] == pytest.approx(1)
+    r = replicate("compare", traj, f"{traj}:take3")
+    assert r.returncode == 2 and "'take3' is not one" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
 def test_the_pieces_chain(clip, tmp_path):

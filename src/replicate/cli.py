@@ -6,7 +6,7 @@
     replicate track VIDEO --annotations DIR --out TRAJECTORY.npz
     replicate fit TRAJECTORY.npz --out MODEL.npz
     replicate generate MODEL.npz --frames N --out GENERATED.npz
-    replicate compare REFERENCE.npz GENERATED.npz
+    replicate compare REFERENCE.npz GENERATED.npz    (or a run's trajectories.npz[:NAME])
 
 Outputs never touch what they should not: ``--out`` is refused when it is empty, the current
 folder or a parent of it, an input or inside or around one, or an existing file or folder that
@@ -264,12 +264,20 @@ def cmd_generate(args) -> None:
     print(f"{args.frames} frames: {out}")
 
 
+def _trajectory_arg(arg: str) -> tuple[str, str | None]:
+    """``FILE`` or ``FILE:NAME`` (a trajectory of a run's ``trajectories.npz``) as ``(path, name)``."""
+    path, sep, name = arg.rpartition(":")
+    if sep and name and Path(path).is_file():
+        return path, name
+    return _existing(arg), None
+
+
 def cmd_compare(args) -> None:
     from .compare import compare
     from .pipeline import load_trajectory
 
-    ref, _ = load_trajectory(_existing(args.reference))
-    gen, _ = load_trajectory(_existing(args.generated))
+    ref, _ = load_trajectory(*_trajectory_arg(args.reference), default="training")
+    gen, _ = load_trajectory(*_trajectory_arg(args.generated), default="ours")
     if ref.shape[1] != gen.shape[1]:
         raise CLIError(f"{args.reference} has {ref.shape[1]} parameters per frame but {args.generated} has "
                        f"{gen.shape[1]}: compare trajectories of the same model")
@@ -378,8 +386,10 @@ def _parser() -> argparse.ArgumentParser:
     junction(s)
     s.add_argument("--out", required=True, help="trajectory archive to write (.npz)")
     s = add("compare", cmd_compare, "Bhattacharyya overlaps of position and speed histograms")
-    s.add_argument("reference", help="trajectory archive of the reference (from track)")
-    s.add_argument("generated", help="trajectory archive of the generated behaviour (from generate)")
+    s.add_argument("reference", help="trajectory archive of the reference (from track), or a run's "
+                                     "trajectories.npz[:NAME] (default NAME: training)")
+    s.add_argument("generated", help="trajectory archive of the generated behaviour (from generate), or a "
+                                     "run's trajectories.npz[:NAME] (ours, ours_no_residuals, ar2, iid; default ours)")
     s.add_argument("--pairs", choices=("upper", "all"), default="upper")
     s.add_argument("--json", action="store_true", help="print JSON")
     return p

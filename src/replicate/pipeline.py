@@ -145,17 +145,51 @@ def save_trajectory(path, kind: str, Y: np.ndarray, fps: float, arrays: dict | N
     return save_model(path, kind, {"Y": np.asarray(Y, float), **(arrays or {})}, {"fps": float(fps), **(meta or {})})
 
 
-def load_trajectory(path) -> tuple[np.ndarray, float]:
-    """``(Y, fps)`` of a trajectory archive written by :func:`save_trajectory`.
+#: The trajectories `replicate run` keeps in its ``trajectories.npz``: the training one and every generator's.
+RUN_TRAJECTORIES = ("training",) + MODELS
+
+
+def _run_trajectories(path) -> bool:
+    """Whether ``path`` is the ``trajectories.npz`` of `replicate run` (a plain npz with its arrays)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+    except (OSError, zipfile.BadZipFile):
+        return False
+    return {"training.npy", "fps.npy"} <= names and "__kind__.npy" not in names
+
+
+def load_trajectory(path, name: str | None = None, default: str = "training") -> tuple[np.ndarray, float]:
+    """``(Y, fps)`` of a trajectory archive written by :func:`save_trajectory`, or of one of the
+    trajectories in the ``trajectories.npz`` that `replicate run` writes.
+
+    Parameters
+    ----------
+    path : str or Path
+    name : str, optional
+        For a run's ``trajectories.npz``: which of :data:`RUN_TRAJECTORIES` (``default`` if None).
+    default : str
 
     Raises
     ------
     InputError
-        Naming the file, if it is not such an archive, or ``Y`` is not a finite ``(n_frames, d)``
-        array, or ``fps`` is not a positive number.
+        Naming the file, if it is not such an archive, ``name`` is not among its trajectories,
+        ``Y`` is not a finite ``(n_frames, d)`` array, or ``fps`` is not a positive number.
     """
-    arrays, meta, _ = read_archive(path, TRAJECTORY_KINDS)
-    Y, fps = arrays["Y"], meta["fps"]
+    if _run_trajectories(path):
+        name = name or default
+        if name not in RUN_TRAJECTORIES:
+            raise InputError(f"{path}: a run's trajectories are {', '.join(RUN_TRAJECTORIES)}; {name!r} is not one")
+        with np.load(path, allow_pickle=False) as z:
+            Y, fps = z[name], z["fps"].item() if z["fps"].ndim == 0 else z["fps"].tolist()
+    else:
+        if name is not None:
+            raise InputError(f"{path}: a trajectory archive holds one trajectory; ':{name}' names one in a "
+                             "run's trajectories.npz")
+        arrays, meta, _ = read_archive(path, TRAJECTORY_KINDS)
+        Y, fps = arrays["Y"], meta["fps"]
     if Y.ndim != 2 or Y.shape[0] < 2 or Y.shape[1] < 1 or not np.issubdtype(Y.dtype, np.number) \
             or not np.isfinite(Y).all():
         raise InputError(f"{path}: damaged trajectory: Y of shape {Y.shape} and dtype {Y.dtype}; expected "
