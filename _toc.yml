@@ -1,6 +1,6 @@
 # Table of contents (Jupyter Book 1.x, sphinx-external-toc). Paths are relative to the repo root
 # and have no extension; book/build.py stages the executed notebooks under the same paths. The
-# video_* pages are runs of the template book/behaviour_video.ipynb, one per synthetic video and
+# video_* pages are runs of the template src/replicate/templates/behaviour_video.ipynb, one per synthetic video and
 # one per real clip (a page saying the clip is missing stands in where ../shared is absent).
 format: jb-book
 root: book/intro

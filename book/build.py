@@ -51,7 +51,8 @@ BOOK = ROOT / "book"
 SKIP_NAMES = {"build.py", "check_html.py", "__pycache__", ".ipynb_checkpoints"}
 #: The per-video template, run once for each synthetic video (Table 1's rows) into
 #: ``book/video_<scenario>.ipynb``; a reader reruns the same template on their own video.
-TEMPLATE = BOOK / "behaviour_video.ipynb"
+#: The per-video page, shipped with the package for `replicate report`.
+TEMPLATE = ROOT / "src" / "replicate" / "templates" / "behaviour_video.ipynb"
 VIDEOS = (("no", "V1"), ("expressions", "V2"), ("dialog", "V3"))
 #: The real talking-face clips (``../shared/data/real``, MIT licence), annotated by dlib and run
 #: through the same template as real-footage rows of Table 1; ``--real-dir ""`` leaves them out.
@@ -201,7 +202,7 @@ def check_toc(notebooks: list[Path]) -> None:
     listed = set(re.findall(r"(?:root|file)\s*:\s*([^\s#]+)", toc))
     for nb in notebooks:
         rel = nb.relative_to(ROOT).with_suffix("").as_posix()
-        if rel not in listed and nb != TEMPLATE:
+        if rel not in listed:
             log(f"warning: {nb.relative_to(ROOT)} is not in _toc.yml; it runs but is not in the book")
 
 
@@ -301,7 +302,8 @@ def main(argv=None) -> int:
         notebooks = stage_sources(src)
         check_toc(notebooks)
         log(f"staged sources in {src} ({time.perf_counter() - t:.1f} s)")
-        for nb in notebooks:
+        # the per-video runs first: Table 1, real footage and Interpretations read their results
+        for nb in [TEMPLATE] + notebooks:
             runs = (template_runs(src, data_dir, book_params)
                     + real_runs(src, real_dir, out, book_params)
                     if nb == TEMPLATE else [(src / nb.relative_to(ROOT), book_params)])

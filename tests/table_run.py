@@ -28,7 +28,7 @@ def run(workdir: Path) -> dict:
         render_sequence(scenario, workdir / "data" / scenario, seed=1, n_frames=frames, progress=False)
         render_sequence(scenario, workdir / "data" / f"{scenario}-take2", seed=2, n_frames=frames, progress=False)
         data = workdir / "data"
-        pm.execute_notebook(str(ROOT / "book" / "behaviour_video.ipynb"), str(workdir / f"video_{scenario}.ipynb"),
+        pm.execute_notebook(str(ROOT / "src" / "replicate" / "templates" / "behaviour_video.ipynb"), str(workdir / f"video_{scenario}.ipynb"),
                             cwd=str(workdir), kernel_name="python3", progress_bar=False,
                             extra_arguments=["--IPKernelApp.log_level=CRITICAL"], parameters=dict(
                                 video=str(data / scenario / "video.mp4"), annotations=str(data / scenario / "annotations"),

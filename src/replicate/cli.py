@@ -172,15 +172,15 @@ def cmd_report(args) -> None:
 
     import papermill as pm
 
-    root = Path(__file__).resolve().parents[2]
-    template = root / "book" / "behaviour_video.ipynb"
+    template = Path(__file__).resolve().parent / "templates" / "behaviour_video.ipynb"
     if not template.is_file():
-        raise CLIError(f"the report template {template} is missing: `replicate report` runs from a "
-                       "checkout of the project (use `replicate run` otherwise)")
+        raise CLIError(f"the report template {template} is missing: reinstall the package "
+                       "(it ships as package data)")
     _check_video(args)
     out = prepare_output(args.out, "report", _inputs(args))
     with output_folder(out, "report") as work:
         annotations = _annotations(args, work)
+        work = work.resolve()               # the notebook runs in src/: relative paths would move
         src = work / "src"
         (src / "_static").mkdir(parents=True)
         name = Path(args.video).stem
@@ -205,9 +205,10 @@ def cmd_report(args) -> None:
             'sphinx:\n  config:\n    nb_render_markdown_format: myst\n'
             'exclude_patterns: ["_build", "results"]\n')
         (src / "_toc.yml").write_text("format: jb-book\nroot: report\n")
-        exe = Path(sys.executable).parent / "jupyter-book"
-        done = subprocess.run([str(exe) if exe.exists() else "jupyter-book", "build", str(src), "--path-output",
-                               str(work), "--builder", "html", "--quiet"], capture_output=True, text=True)
+        # jupyter-book's command through this interpreter: found wherever the package is installed
+        jb = [sys.executable, "-c", "from jupyter_book.cli.main import main; main()"]
+        done = subprocess.run(jb + ["build", str(src), "--path-output", str(work), "--builder", "html", "--quiet"],
+                              capture_output=True, text=True)
         if done.returncode != 0:
             raise CLIError(f"jupyter-book could not build the report: {done.stderr.strip().splitlines()[-1:]}")
         shutil.move(str(work / "_build" / "html"), str(work / "html"))

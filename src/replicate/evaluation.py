@@ -1,6 +1,6 @@
 """The per-video evaluation: fit every generator, generate over seeds, score on training and held-out data.
 
-Both ``book/behaviour_video.ipynb`` and ``replicate run`` call :func:`evaluate`; its
+Both the per-video template (``replicate/templates/behaviour_video.ipynb``) and ``replicate run`` call :func:`evaluate`; its
 ``results`` dict is the one ``results.json`` schema (documented in :func:`evaluate`).
 
 Scores against the training trajectory are the paper's Table 1; they cannot tell learning from

@@ -1,0 +1,39 @@
+"""The package works installed from its wheel, outside the checkout: `replicate report` included."""
+
+import os
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+from data_synth.generate import render_sequence
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_report_runs_from_an_installed_wheel(tmp_path):
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",
+                    "--wheel-dir", str(wheels), str(ROOT)], check=True, cwd=tmp_path)
+    wheel = next(wheels.glob("replicate-*.whl"))
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    python = venv / "bin" / "python"
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet", "--no-deps",
+                    str(wheel)], check=True, cwd=tmp_path)
+    # no network here: the dependencies come from this environment's site-packages, whose own .pth
+    # files (this checkout's editable install among them) a plain path line does not run
+    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    Path(site, "dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    where = subprocess.run([str(python), "-c", "import replicate; print(replicate.__file__)"], cwd=tmp_path,
+                           env=env, capture_output=True, text=True, check=True).stdout
+    assert where.startswith(site), where                 # the wheel's copy, not the checkout's
+    clip = tmp_path / "clip"
+    render_sequence("no", clip, seed=1, n_frames=120, progress=False)
+    r = subprocess.run([str(python), "-m", "replicate.cli", "report", str(clip / "video.mp4"), "--annotations",
+                        str(clip / "annotations"), "--out", "report", "--seconds", "2", "--seeds", "2", "--quiet"],
+                       cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "Held out" in (tmp_path / "report" / "html" / "report.html").read_text()
