@@ -27,7 +27,7 @@ def test_book_builds_strictly(tmp_path):
     # the machine (the browser check fails the build otherwise)
     typeset = re.search(r"book/method\.html: .*?(\d+) of (\d+) equations typeset", r.stderr)
     assert typeset and int(typeset.group(1)) == int(typeset.group(2)) > 10, r.stderr[-2000:]
-    assert (html / "_static" / "mathjax" / "tex-chtml.js").is_file()
+    assert (tmp_path / "_build" / "html" / "_static" / "mathjax" / "tex-chtml.js").is_file()
     for page in ("method", "synthetic_faces", "appearance_model", "table1", "video_no", "video_expressions",
                  "video_dialog", "real_footage", "video_cap12_edit", "video_cap13_edit2", "interpretations"):
         assert (html / f"{page}.html").is_file(), page
