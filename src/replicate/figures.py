@@ -455,7 +455,7 @@ def capacity_curves(capacities: dict):
     """
     import matplotlib.pyplot as plt
 
-    from .aam.capacity import DEFAULTS
+    from .aam.capacity import DEFAULTS, curve_row
 
     shown = {k: c for k, c in capacities.items() if c.get("how") == "validated"}
     fig, axes = plt.subplots(1, max(1, len(shown)), figsize=(3.6 * max(1, len(shown)), 3.0), squeeze=False)
@@ -468,8 +468,7 @@ def capacity_curves(capacities: dict):
         a.scatter(x[~ok], err[~ok], facecolors="none", edgecolors="C0", label="too slow")
         a.scatter(x, 100 * np.array([r["floor_mean"] for r in rows]), color="0.6", marker="_", s=80,
                   label="shape model's floor")
-        pick = lambda st: next(i for i, r in enumerate(rows) if all(r[k] == v for k, v in st.items()))
-        d, c = pick(DEFAULTS), pick(cap["settings"])
+        d, c = curve_row(rows, DEFAULTS), curve_row(rows, cap["settings"])
         a.scatter([x[d]], [err[d]], s=160, facecolors="none", edgecolors="C1", label="defaults")
         a.scatter([x[c]], [err[c]], s=120, marker="*", color="C3", label="chosen")
         a.set_title(name)

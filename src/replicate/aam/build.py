@@ -72,16 +72,19 @@ def build_model(images, shapes, names=None, capacity: str = "auto", progress: bo
     if capacity not in ("auto", "default"):
         raise InputError(f"capacity={capacity!r} must be 'auto' (validated on the annotated frames) or 'default'")
     explicit = {k: model_params[k] for k in DEFAULTS if k in model_params}
+    model = None
     if explicit:
-        chosen = CapacityResult({**DEFAULTS, **explicit}, note="set explicitly")
-        how = "explicit"
+        chosen, how = CapacityResult({**DEFAULTS, **explicit}, note="set explicitly"), "explicit"
     elif capacity == "auto":
-        # the model's checks of the frames and their files, on every frame, before validation
-        AAM(**model_params).fit(images, shapes, names=names)
+        # the model's checks of the frames and their files, on every frame, before validation;
+        # the model built is the one kept when the defaults win
+        checked = AAM(**model_params).fit(images, shapes, names=names)
         chosen = select_capacity(images, shapes, names, progress=progress)
         how = "validated" if chosen.note is None else "default"
+        model = checked if chosen.settings == DEFAULTS else None
     else:
         chosen, how = CapacityResult(dict(DEFAULTS), note="capacity='default'"), "default"
-    model = AAM(**{**model_params, **chosen.settings}).fit(images, shapes, names=names)
+    if model is None:
+        model = AAM(**{**model_params, **chosen.settings}).fit(images, shapes, names=names)
     model.capacity_ = {"how": how, **chosen.to_dict()}
     return AAMFitter(model).train(images, shapes)

@@ -19,7 +19,7 @@ from .evaluate import landmark_errors
 from .fitter import AAMFitter
 from .model import AAM
 
-__all__ = ["CapacityResult", "select_capacity", "shape_floor", "describe", "DEFAULTS", "MIN_FRAMES", "COST_BUDGET"]
+__all__ = ["CapacityResult", "select_capacity", "shape_floor", "describe", "curve_row", "DEFAULTS", "MIN_FRAMES", "COST_BUDGET"]
 
 #: The AAM's default capacity (its constructor's).
 DEFAULTS = {"shape_variance": 0.98, "texture_variance": 0.98, "combined_variance": 0.98, "n_pixels": 3000}
@@ -84,16 +84,25 @@ class CapacityResult:
     @property
     def chosen(self) -> dict | None:
         """The curve's row of the chosen settings (None without validation)."""
-        return next((r for r in self.curve if all(r[k] == v for k, v in self.settings.items())), None)
+        return self._row(self.settings)
 
     @property
     def default(self) -> dict | None:
         """The curve's row of :data:`DEFAULTS` (None without validation)."""
-        return next((r for r in self.curve if all(r[k] == v for k, v in DEFAULTS.items())), None)
+        return self._row(DEFAULTS)
+
+    def _row(self, settings: dict) -> dict | None:
+        i = curve_row(self.curve, settings)
+        return None if i is None else self.curve[i]
 
     def to_dict(self) -> dict:
         """JSON-ready."""
         return asdict(self)
+
+
+def curve_row(curve: list, settings: dict) -> int | None:
+    """Index of the row of ``curve`` (:attr:`CapacityResult.curve`) tried with ``settings``."""
+    return next((i for i, r in enumerate(curve) if all(r[k] == v for k, v in settings.items())), None)
 
 
 def shape_floor(model: AAM, shapes: np.ndarray) -> np.ndarray:
@@ -228,9 +237,7 @@ def describe(capacity: dict) -> str:
     if capacity["how"] != "validated":
         return f"AAM capacity {capacity['how']} ({capacity['note']}): {text}"
     rows = capacity["curve"]
-    match = lambda r, s: all(r[k] == v for k, v in s.items())
-    chosen = next(r for r in rows if match(r, st))
-    default = next(r for r in rows if match(r, DEFAULTS))
+    chosen, default = rows[curve_row(rows, st)], rows[curve_row(rows, DEFAULTS)]
     return (f"AAM capacity validated on {capacity['n_heldout']} of {capacity['n_train'] + capacity['n_heldout']} "
             f"annotated frames over {len(rows)} settings: {text} ({chosen['n_params']} parameters); "
             f"held-out point error {chosen['error_mean']:.2%} of the inter-ocular distance "
