@@ -7,7 +7,9 @@ import pytest
 
 from replicate.ar import fit_ar2
 from replicate.behaviour import BehaviourModel
+from replicate.behaviour.model import SMOOTH_FRAMES
 from replicate.compare import compare
+from replicate.measures import high_frequency_ratio
 
 FPS = 25.0
 # Five actions between three nodes A, B, C: (start node, end node, bump axis, bump height).
@@ -89,6 +91,13 @@ def model(source):
     return BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(source[0], FPS)
 
 
+@pytest.fixture(scope="module")
+def plain_model(source):
+    """Without the residual process: generated pieces are their groups' draws plus the junction
+    correction, nothing else."""
+    return BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS, residual_process=False).fit(source[0], FPS)
+
+
 def test_fitted_attributes(model, source):
     Y = source[0]
     P = len(model.pieces_)
@@ -123,19 +132,47 @@ def test_samples_score_like_the_source_and_better_than_ar2(model, source):
     independent, _ = behaviour_source(len(Y), seed=1)
     ar = fit_ar2(Y).simulate(len(Y), rng=1)
     ours, theirs, baseline = (compare(Y, X) for X in (generated, independent, ar))
-    # measured over 5 seeds: position 0.96 (ours), 0.99 (source), 0.36 (AR); speed 0.84-0.85,
-    # 0.95, 0.63. Ours loses a little to the source: each group's PCA drops the frame noise.
+    # measured over 5 seeds without the residual process: position 0.96 (ours), 0.99 (source),
+    # 0.36 (AR); speed 0.84-0.85, 0.95, 0.63, each group's PCA dropping the frame noise; with it
+    # (seeds 1-3) position 0.96, speed 0.93
     assert ours["position"].mu > theirs["position"].mu - 0.15
     assert ours["position"].mu > baseline["position"].mu + 0.3
     assert ours["speed"].mu > theirs["speed"].mu - 0.2
     assert ours["speed"].mu > baseline["speed"].mu + 0.1
 
 
+def test_the_residual_process_restores_the_frame_noise(model, plain_model, source):
+    """The source's frames carry white noise (0.03 in every parameter) that the groups' kept
+    modes drop: without the residual process the generated trajectory is far smoother than the
+    data; with it, it shakes as much, and its speeds are distributed as the data's."""
+    Y = source[0]
+    ar = model.residual_
+    assert ar is not None and ar.is_stable()
+    np.testing.assert_array_equal(ar.mean, 0)
+    # the misfit is the noise plus the little the modes miss of the moves (measured: 0.029-0.040)
+    sd = np.sqrt(np.diag(ar.stationary_covariance()))
+    assert np.all((sd > 0.8 * 0.03) & (sd < 1.5 * 0.03))
+    with_noise, _ = model.sample(len(Y), rng=1)
+    smooth, _ = plain_model.sample(len(Y), rng=1)
+    # measured on seeds 1-3: 0.86-0.91 with the residual process, 0.40-0.46 without it; speed
+    # overlap 0.93 against 0.82 (an independent sample of the source: 0.95)
+    assert 0.7 < high_frequency_ratio(with_noise, Y, FPS) < 1.3
+    assert high_frequency_ratio(smooth, Y, FPS) < 0.6
+    assert compare(Y, with_noise)["speed"].mu > compare(Y, smooth)["speed"].mu + 0.05
+
+
+def test_no_residuals_means_no_residual_process(model, plain_model):
+    """junction="none" is equation 2 with R = 0: the same trajectory with or without the process."""
+    np.testing.assert_array_equal(model.sample(500, rng=2, junction="none")[0],
+                                  plain_model.sample(500, rng=2, junction="none")[0])
+
+
 @pytest.mark.parametrize("junction, reach", [("linear", 1.0), ("early", 0.5)])
-def test_residual_models_are_exact(model, junction, reach):
+def test_residual_models_are_exact(plain_model, junction, reach):
     """The same seed makes the same pieces with and without residuals; on each piece their
     difference is w_i * e, w falling linearly from 1 at its first frame to 0 at its (dropped)
     last one (the paper's), or to 0 half-way through it ("early")."""
+    model = plain_model
     with_res, labels, starts = model.sample_pieces(2000, rng=4, junction=junction)
     without, labels2, starts2 = model.sample_pieces(2000, rng=4, junction="none")
     np.testing.assert_array_equal(labels, labels2)
@@ -145,6 +182,42 @@ def test_residual_models_are_exact(model, junction, reach):
     for a, b in zip(starts[1:-1], starts[2:]):
         w = np.clip(1 - np.arange(b - a) / (reach * (b - a)), 0, None)
         np.testing.assert_allclose(diff[a:b], np.outer(w, diff[a]), atol=1e-9)
+
+
+def test_smooth_junctions_keep_the_position_and_the_velocity(plain_model):
+    """"smooth": each piece starts at the previous one's end with the previous one's last
+    velocity, the correction being the cubic Hermite blend of the gap over the first half of
+    the piece and of the velocity change over its first SMOOTH_FRAMES frames; the second half
+    of each piece is as drawn."""
+    model = plain_model
+    smooth, _, starts = model.sample_pieces(2000, rng=4, junction="smooth")
+    raw, _, starts2 = model.sample_pieces(2000, rng=4, junction="none")
+    np.testing.assert_array_equal(starts, starts2)
+    diff = smooth - raw
+    np.testing.assert_array_equal(diff[:starts[1]], 0)
+    for a, b in zip(starts[1:-1], starts[2:]):
+        n = b - a + 1                                   # the piece's frames, its dropped end included
+        gap = diff[a]
+        velocity = smooth[a] - smooth[a - 1]            # the previous piece's last step
+        dv = velocity - (raw[a + 1] - raw[a])
+        u = np.clip(2 * np.arange(n) / (n - 1), 0, 1)
+        w = min(SMOOTH_FRAMES, (n - 1) / 2)
+        v = np.clip(np.arange(n) / w, 0, 1)
+        expected = np.outer(2 * u ** 3 - 3 * u ** 2 + 1, gap) + np.outer(w * (v ** 3 - 2 * v ** 2 + v), dv)
+        np.testing.assert_allclose(diff[a:b], expected[:-1], atol=1e-9)
+        np.testing.assert_allclose(diff[a + (n - 1) // 2 + 1:b], 0, atol=1e-12)
+
+
+def test_smooth_junctions_bend_less_than_early_ones(plain_model):
+    """The acceleration at the junctions (second difference across them) is smaller with
+    velocity matching than with the position-only "early" correction."""
+    def bend(junction):
+        Y, _, starts = plain_model.sample_pieces(3000, rng=5, junction=junction)
+        acc = np.linalg.norm(Y[2:] - 2 * Y[1:-1] + Y[:-2], axis=1)
+        s = starts[(starts > 1) & (starts < len(Y) - 1)]
+        return np.median(acc[s - 1])
+    # measured on seeds 5-7: "smooth" 0.43-0.44 times "early"
+    assert bend("smooth") < 0.6 * bend("early")
 
 
 def test_residuals_remove_the_jumps_at_junctions():

@@ -341,9 +341,10 @@ def _parser() -> argparse.ArgumentParser:
                             "sub-trajectories a group, at most 12; the paper used 12)")
 
     def junction(s):
-        s.add_argument("--junction", choices=JUNCTIONS, default="early",
-                       help="how generated pieces meet: early (the gap closed over the first half of the "
-                            "piece), linear (the paper's residual model, over the whole piece), condition "
+        s.add_argument("--junction", choices=JUNCTIONS, default="smooth",
+                       help="how generated pieces meet: smooth (the gap and the change of velocity "
+                            "closed by a cubic Hermite blend over the first half of the piece), early (the "
+                            "gap closed linearly over the first half), linear (the paper's residual model, over the whole piece), condition "
                             "(drawn given the previous end), none")
 
     def inputs(s):

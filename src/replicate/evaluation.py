@@ -125,7 +125,7 @@ def _measures(gen: dict, Y: np.ndarray, fps: float) -> dict:
 
 
 def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, n_seeds: int = 5,
-             seed: int = 0, pairs: str = "upper", junction: str = "early", train_share: float = TRAIN_SHARE,
+             seed: int = 0, pairs: str = "upper", junction: str = "smooth", train_share: float = TRAIN_SHARE,
              **behaviour_params) -> tuple[dict, dict, dict]:
     """Fit, generate and score every generator on one trajectory, on training and held-out data.
 
@@ -142,7 +142,7 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
     seed : int
     pairs : {"upper", "all"}
         Dimension pairs of the overlaps (:func:`replicate.compare.compare`).
-    junction : {"early", "linear", "condition", "none"}
+    junction : {"smooth", "early", "linear", "condition", "none"}
         How our pieces meet (:meth:`replicate.behaviour.BehaviourModel.sample_pieces`).
     train_share : float
         For the split, in (0, 1).

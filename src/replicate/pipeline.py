@@ -257,7 +257,7 @@ def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, **beh
     return {**models, "ar2": ar} if ar.is_stable() else models
 
 
-def generate(models: dict, Y: np.ndarray, n_frames: int, seed: int, junction: str = "early") -> dict:
+def generate(models: dict, Y: np.ndarray, n_frames: int, seed: int, junction: str = "smooth") -> dict:
     """One trajectory of ``n_frames`` from every generator, all from one seed.
 
     The AR process starts from the first two training points, as in the paper.
@@ -383,7 +383,7 @@ def render_in_scene(fitter: AAMFitter, reader: VideoReader, tracked: TrackResult
 
 
 def generate_with_pose(Y: np.ndarray, T: np.ndarray, fps: float, n_frames: int, seed: int,
-                       junction: str = "early", **behaviour_params) -> dict:
+                       junction: str = "smooth", **behaviour_params) -> dict:
     """Generate the head's motion with its appearance: every generator fitted to ``Y`` with the
     pose as four more dimensions (:class:`replicate.scene.PoseCoordinates`).
 

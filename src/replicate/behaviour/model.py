@@ -7,6 +7,7 @@ import os
 
 import numpy as np
 
+from ..ar import AR2Process, fit_ar2
 from ..errors import InputError
 from ..io import read_model, save_model
 from ..measures import spread
@@ -29,10 +30,17 @@ MIN_CONTEXT_COUNT = 3
 #: spread between 0.05 and 0.25; a timing as heavy as a point, 1, lowers the speed overlap of
 #: the recovery test from 0.83 to 0.76) while making the model independent of the units.
 TIME_SCALE = 0.1
+#: Frames over which a ``"smooth"`` junction turns the previous piece's velocity into the new
+#: piece's own. On V1, whose short pieces meet at speed, the acceleration power above 5 Hz was
+#: 1.59, 1.36, 1.23 and 1.19 times the data's at 2, 3, 4 and 6 frames (1.92 with no velocity
+#: matching); longer windows bend the pieces further from their data.
+SMOOTH_FRAMES = 4
+#: Frames the residual process runs before its output is used, to forget its zero start.
+RESIDUAL_BURN_IN = 100
 #: The paper's fixed settings, and the raw timings of its sub-trajectory vectors.
 PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0}
 #: How generated pieces meet (see :meth:`BehaviourModel.sample`).
-JUNCTIONS = ("early", "linear", "condition", "none")
+JUNCTIONS = ("smooth", "early", "linear", "condition", "none")
 
 
 def default_n_groups(n_pieces: int) -> int:
@@ -75,6 +83,21 @@ def _plain(settings: dict) -> dict:
     return {k: v.item() if isinstance(v, np.generic) else v for k, v in settings.items()}
 
 
+def _junction_correction(junction: str, n: int, gap: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """The ``(n, d)`` correction that makes a piece of ``n >= 2`` frames start ``gap`` away from
+    its first frame (and, for ``"smooth"``, with its first step changed by ``dv``); see
+    :meth:`BehaviourModel.sample_pieces`."""
+    t = np.linspace(0.0, 1.0, n)
+    if junction == "linear":
+        return (1 - t)[:, None] * gap
+    u = np.clip(2 * t, 0, 1)
+    if junction != "smooth":                           # "early", and what "condition" leaves
+        return (1 - u)[:, None] * gap
+    w = min(SMOOTH_FRAMES, (n - 1) / 2)
+    v = np.clip(np.arange(n) / w, 0, 1)
+    return (2 * u ** 3 - 3 * u ** 2 + 1)[:, None] * gap + (w * (v ** 3 - 2 * v ** 2 + v))[:, None] * dv
+
+
 class BehaviourModel:
     """Bettinger & Cootes' model of behaviour: sub-trajectory groups sequenced by a VLMM.
 
@@ -105,6 +128,14 @@ class BehaviourModel:
     max_depth, p_min, epsilon, divergence, gamma_min :
         The VLMM's ``L``, ``P_min``, ``ε``, ``D`` and ``γ_min``; defaults and their reasons in
         :class:`replicate.behaviour.vlmm.VLMM` (4, 0.01, 0.01, "matusita", 0).
+    residual_process : bool, default True
+        Generate the residual ``R`` of equation 2 that the groups' kept modes do not model:
+        the members' frame-by-frame misfit, learned as one AR(2) process (:attr:`residual_`)
+        and added to generated trajectories. The group PCA keeps 95% of each group's variance;
+        the 5% it drops is mostly the frame-to-frame detail of the recording (tracking noise,
+        quick small movements), without which generated pieces are smoother than the data (on
+        the 20000-frame V3, 0.67 of its acceleration power above 5 Hz, and behind AR(2) in
+        speed). False reproduces the paper's ``R`` = junction correction only.
 
     Attributes
     ----------
@@ -124,6 +155,10 @@ class BehaviourModel:
     vlmm_ : VLMM
     time_weight_ : float
         The timing weight used.
+    residual_ : AR2Process or None
+        The residual process (zero mean), fitted to the members' misfits in the runs of
+        consecutive pieces; None when ``residual_process`` is False, when there are too few
+        frames for an AR(2) fit in ``d`` dimensions, or when the fit is unstable.
     fps_ : float
     d_ : int
         Number of parameters per frame.
@@ -137,7 +172,7 @@ class BehaviourModel:
     def __init__(self, n_groups: int | None = None, n_neighbours: int | None = None, every: int | None = None,
                  n_samples: int = 50, time_weight: float | None = None, group_components: int | float = 0.95,
                  max_depth: int = 4, p_min: float | None = None, epsilon: float | None = None,
-                 divergence: str = "matusita", gamma_min: float = 0.0):
+                 divergence: str = "matusita", gamma_min: float = 0.0, residual_process: bool = True):
         self.n_groups = n_groups
         self.n_neighbours = n_neighbours
         self.every = every
@@ -149,12 +184,13 @@ class BehaviourModel:
         self.epsilon = epsilon
         self.divergence = divergence
         self.gamma_min = gamma_min
+        self.residual_process = residual_process
 
     def get_params(self) -> dict:
         """The constructor's settings, as a dict."""
         return {k: getattr(self, k) for k in (
             "n_groups", "n_neighbours", "every", "n_samples", "time_weight", "group_components",
-            "max_depth", "p_min", "epsilon", "divergence", "gamma_min")}
+            "max_depth", "p_min", "epsilon", "divergence", "gamma_min", "residual_process")}
 
     def fit(self, Y, fps: float, lengths=None) -> "BehaviourModel":
         """Learn the model from a trajectory.
@@ -219,7 +255,35 @@ class BehaviourModel:
         self.labels_, self.label_lengths_ = grouping.labels, label_lengths
         self.groups_, self.vlmm_ = groups, vlmm
         self.fps_, self.d_, self.n_groups_ = fps, Y.shape[1], K
+        self.residual_ = self._fit_residual(Y, sub, vectors) if self.residual_process else None
         return self
+
+    def _fit_residual(self, Y: np.ndarray, sub, vectors: np.ndarray) -> AR2Process | None:
+        """The AR(2) process of what each piece's group modes miss of it, frame by frame.
+
+        Each piece is projected on its group's kept modes, turned back into frames at its own
+        timings, and subtracted from its frames; the misfits of the runs of consecutive pieces
+        are series with no gap, fitted as in :func:`replicate.ar.fit_ar2` and re-centred on 0.
+        """
+        misfit = [None] * len(self.pieces_)
+        for k, g in enumerate(self.groups_):
+            idx = np.flatnonzero(self.labels_ == k)
+            s, _ = split_vector(g.pca_.inverse_transform(g.pca_.transform(vectors[idx])), self.d_,
+                                self.n_samples, self.time_weight_)
+            for j, sj in zip(idx, s):
+                a, b = self.pieces_[j]
+                misfit[j] = (Y[a:b + 1] - piece_to_frames(sj, sub.delta[j], self.fps_))[:-1]
+        # a piece's misfit without its last frame, the next piece's first: runs are contiguous
+        runs = np.split(np.arange(len(self.pieces_)), np.cumsum(self.label_lengths_)[:-1])
+        series = [np.concatenate([misfit[j] for j in run]) for run in runs]
+        series = [r for r in series if len(r) >= 3]
+        try:
+            ar = fit_ar2(np.concatenate(series), lengths=[len(r) for r in series]) if series else None
+        except InputError:                  # too few frames for d dimensions, or a constant one
+            return None
+        if ar is None or not ar.is_stable():
+            return None
+        return AR2Process(np.zeros(self.d_), ar.A1, ar.A2, ar.B0)
 
     def _time_weight(self, Y: np.ndarray, delta: np.ndarray) -> float:
         """The weight of the timings in the group vectors: ``time_weight`` if given, else
@@ -230,12 +294,12 @@ class BehaviourModel:
         points, timing = spread(Y), delta.std()
         return float(TIME_SCALE * points / timing) if points > 0 and timing > 0 else 1.0
 
-    def sample(self, n_frames: int, rng=None, junction: str = "early") -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, n_frames: int, rng=None, junction: str = "smooth") -> tuple[np.ndarray, np.ndarray]:
         """Generate a new trajectory: :meth:`sample_pieces` without the pieces' start frames."""
         Y, labels, _ = self.sample_pieces(n_frames, rng, junction)
         return Y, labels
 
-    def sample_pieces(self, n_frames: int, rng=None, junction: str = "early") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def sample_pieces(self, n_frames: int, rng=None, junction: str = "smooth") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Generate a new trajectory, and say where each generated piece starts.
 
         Each step draws a group label from the VLMM given the labels so far (the first from its
@@ -243,11 +307,15 @@ class BehaviourModel:
         Consecutive pieces share their junction frame; the previous piece's copy is dropped.
         How a piece meets the previous one's end ``e`` is ``junction``:
 
-        - ``"early"`` (default): as ``"linear"``, but ``w_i`` falls to 0 half-way through the
-          piece, so the correction leaves the second half as drawn. With few pieces the next
-          piece's start is often far from ``e``; spreading that gap over the whole piece moved
-          it away from its data (the per-mode spread strayed further from the training's, and
-          the held-out position overlap was lower on four of the five videos of the book).
+        - ``"smooth"`` (default): the piece starts at ``e`` with the previous piece's last
+          velocity ``v`` (the junction is C¹): frame ``i`` gets ``h₀₀(u_i) (e - x_0) +
+          W h₁₀(i / W) (v - (x_1 - x_0))``, with the cubic Hermite bases ``h₀₀(u) = 2u³ - 3u² + 1``
+          and ``h₁₀(u) = u³ - 2u² + u`` (taken as 0 beyond ``u = 1``), ``u_i`` going from 0 at
+          the first frame to 1 half-way through the piece, and ``W`` = :data:`SMOOTH_FRAMES`
+          frames (at most half the piece). The second half stays as drawn.
+        - ``"early"``: as ``"linear"``, but ``w_i`` falls to 0 half-way through the piece, so
+          the correction leaves the second half as drawn; the velocity jumps at the junction
+          (on V1, the acceleration power above 5 Hz was 1.9 times the data's).
         - ``"linear"``: the paper's linear residual model adds ``w_i (e - x_0)`` to frame ``i``
           of the piece, ``w_i`` falling linearly in time from 1 at its first frame to 0 at its
           last: the piece starts at ``e`` and keeps its own end.
@@ -257,14 +325,19 @@ class BehaviourModel:
           modes cannot reach) is closed as by ``"early"``. On the book's videos it meets the end as
           smoothly but scores lower in position than ``"linear"`` (Interpretations page).
         - ``"none"``: pieces are laid end to end as drawn, and the trajectory jumps at each
-          junction (the paper's Figure 4(b)).
+          junction (the paper's Figure 4(b)): no residual at all, so no residual process either.
+
+        With every junction but ``"none"``, the residual process (:attr:`residual_`, if any) is
+        run over the whole trajectory and added to it: the junction corrections act on the
+        pieces as their groups model them, and the detail the groups' modes miss runs on
+        across junctions, as in the data.
 
         Parameters
         ----------
         n_frames : int
             Length of the trajectory.
         rng : None, int or numpy.random.Generator
-        junction : {"early", "linear", "condition", "none"}
+        junction : {"smooth", "early", "linear", "condition", "none"}
 
         Returns
         -------
@@ -288,7 +361,7 @@ class BehaviourModel:
         rng = np.random.default_rng(rng)
         n_frames, d = int(n_frames), self.d_
         frames, labels, history, starts = [], [], [], []
-        total, end = 0, None
+        total, end, velocity = 0, None, None
         while total < n_frames:
             starts.append(total)
             k = self.vlmm_.next_label(history, rng)
@@ -298,16 +371,19 @@ class BehaviourModel:
             s, delta = split_vector(v, d, self.n_samples, self.time_weight_)
             piece = piece_to_frames(s, delta, self.fps_)
             if junction != "none" and end is not None:
-                t = np.linspace(0.0, 1.0, len(piece))
-                w = 1 - t if junction == "linear" else np.clip(1 - 2 * t, 0, None)
-                piece = piece + w[:, None] * (end - piece[0])
-            end = piece[-1]
+                piece = piece + _junction_correction(junction, len(piece), end - piece[0],
+                                                     velocity - (piece[1] - piece[0]))
+            end, velocity = piece[-1], piece[-1] - piece[-2]
             frames.append(piece[:-1])
             labels.append(np.full(len(piece) - 1, k))
             total += len(piece) - 1
         if not frames:
             return np.zeros((0, d)), np.zeros(0, int), np.zeros(0, int)
-        return np.concatenate(frames)[:n_frames], np.concatenate(labels)[:n_frames], np.array(starts)
+        Y = np.concatenate(frames)[:n_frames]
+        if junction != "none" and self.residual_ is not None:
+            Y += self.residual_.simulate(n_frames + RESIDUAL_BURN_IN, rng=rng,
+                                         initial=np.zeros((2, d)))[RESIDUAL_BURN_IN:]
+        return Y, np.concatenate(labels)[:n_frames], np.array(starts)
 
     def save(self, path: str | os.PathLike):
         """Save as one ``path.npz`` archive (segmentation, labels and every group's arrays, with the
@@ -320,6 +396,8 @@ class BehaviourModel:
                       merges=self.grouping_.merges, group_variances=self.grouping_.variances)
         for k, g in enumerate(self.groups_):
             arrays.update(g.to_arrays(f"group{k}_"))
+        if self.residual_ is not None:
+            arrays.update(residual_A1=self.residual_.A1, residual_A2=self.residual_.A2, residual_B0=self.residual_.B0)
         meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_, "time_weight": self.time_weight_,
                 "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
                 "vlmm": self.vlmm_.to_dict()}
@@ -341,4 +419,6 @@ class BehaviourModel:
         model.groups_ = [GroupModel.from_arrays(arrays, f"group{k}_") for k in range(len(model.grouping_.variances))]
         model.vlmm_ = VLMM.from_dict(meta["vlmm"])
         model.fps_, model.d_, model.time_weight_ = float(meta["fps"]), int(meta["d"]), float(meta["time_weight"])
+        model.residual_ = (AR2Process(np.zeros(model.d_), arrays["residual_A1"], arrays["residual_A2"],
+                                      arrays["residual_B0"]) if "residual_A1" in arrays else None)
         return model
