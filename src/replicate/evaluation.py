@@ -20,6 +20,7 @@ its recording exactly).
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,13 +29,16 @@ from .compare import Overlap
 from .errors import InputError
 from .pipeline import MODELS, fit_models, generate, score, significance
 
-__all__ = ["evaluate", "miss_probabilities", "TRAIN_SHARE", "KINDS", "RARE"]
+__all__ = ["evaluate", "fit", "run_seed", "assemble", "Fitted", "miss_probabilities", "TRAIN_SHARE", "KINDS", "RARE",
+           "DISPERSION_MODES"]
 
 #: Share of the frames the models are trained on, for held-out scores without a second take.
 TRAIN_SHARE = 0.6
 KINDS = ("position", "speed")
 #: A group the VLMM misses with at least this probability in a generated trajectory is rare.
 RARE = 0.05
+#: Modes of the generated trajectories whose spread is compared with the training's (``dispersion``).
+DISPERSION_MODES = 6
 
 
 def miss_probabilities(vlmm, n_labels: int, n_sequences: int = 200, rng=None) -> np.ndarray:
@@ -77,38 +81,100 @@ def _table(scores: dict[str, list[dict]]) -> dict:
     return table
 
 
-def _generate_and_score(models, train, targets: dict, n_seeds, seed, pairs, junction, fps=None):
-    """Generate ``len(train)`` frames per seed from every model and score them against each target.
+@dataclass
+class Fitted:
+    """The generators of one trajectory and setting (:func:`fit`): what every seed draws from.
 
-    With ``fps``, also the measures of the generated behaviour against ``train``: junctions,
-    jitter, gestures and copying per seed, averaged over the seeds, and the spread
-    (``dispersion_*``) of every seed's frames pooled. A mode whose spread comes from one rare
-    excursion (a look-away) has it in some seeds' trajectories and not in others; the mean of
-    per-seed ratios would be biased low (the mean of standard deviations is below the square
-    root of the mean variance) and swing by 0.1-0.2 between seed sets on the real clips.
+    Attributes
+    ----------
+    models : dict
+        Fitted to the whole training trajectory (:func:`replicate.pipeline.fit_models`).
+    split : dict or None
+        Fitted to its first ``n_train`` frames, for held-out scores without a second take; None
+        with one.
+    n_train : int
+        Training frames of the held-out comparison.
+    seconds : float
+        Time of the fits.
     """
-    scores = {t: {m: [] for m in MODELS} for t in targets}
-    per_seed: dict[str, list] = {}
-    pooled: dict[str, list] = {m: [] for m in MODELS}
-    first = None
-    for k in range(n_seeds):
-        gen = generate(models, train, len(train), seed + k, junction=junction)
-        first = first or gen
-        for m in MODELS:
-            if m in gen:
-                pooled[m].append(gen[m])
-        for t, Y in targets.items():
-            for m in MODELS:
-                if m in gen:
-                    scores[t][m].append(score(Y, gen[m], pairs=pairs))
-        if fps is not None:
-            for name, value in _measures(gen, train, fps).items():
-                per_seed.setdefault(name, []).append(value)
-    means = {k: np.mean(v, axis=0) for k, v in per_seed.items()}
-    if fps is not None:
-        means.update({f"dispersion_{m}": measures.dispersion(np.concatenate(Ys), train)
-                      for m, Ys in pooled.items() if Ys})
-    return scores, first, means
+
+    models: dict
+    split: dict | None
+    n_train: int
+    seconds: float
+
+
+def fit(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, train_share: float = TRAIN_SHARE,
+        **behaviour_params) -> Fitted:
+    """Fit every generator to ``Y`` (and, without a ``reference``, to its first ``train_share``).
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+    fps : float
+    reference : (n_reference, d) ndarray, optional
+    train_share : float
+        In (0, 1).
+    **behaviour_params
+        Passed to :class:`replicate.behaviour.BehaviourModel`.
+
+    Returns
+    -------
+    Fitted
+    """
+    Y = np.asarray(Y, float)
+    if not 0 < train_share < 1:
+        raise InputError(f"train_share={train_share} must lie strictly between 0 and 1")
+    t = time.perf_counter()
+    models = fit_models(Y, fps, **behaviour_params)
+    split, n = None, len(Y)
+    if reference is None:
+        n = int(round(train_share * len(Y)))
+        split = fit_models(Y[:n], fps, require_stable_ar2=False, **behaviour_params)
+    return Fitted(models, split, n, time.perf_counter() - t)
+
+
+def run_seed(fitted: Fitted, Y: np.ndarray, fps: float, seed: int, *, reference: np.ndarray | None = None,
+             pairs: str = "upper", junction: str = "early") -> tuple[dict, dict]:
+    """Generate ``len(Y)`` frames from every generator with one seed and score them.
+
+    Parameters
+    ----------
+    fitted : Fitted
+        From :func:`fit` on the same ``Y`` and ``reference``.
+    Y : (n_frames, d) ndarray
+        The training trajectory.
+    fps : float
+    seed : int
+    reference : (n_reference, d) ndarray, optional
+    pairs, junction :
+        As in :func:`evaluate`.
+
+    Returns
+    -------
+    record : dict
+        What :func:`assemble` needs of this seed: ``seed``; ``scores[side][model]``, the
+        overlaps (``{"position": Overlap, "speed": Overlap}``) of each generator fitted
+        (``side`` "training", and "heldout": against the second take, or from the split's
+        models against the held-out part); ``measures``, the claim measures of this seed's
+        trajectories against ``Y`` (:func:`_measures`); ``modes[model]``, the first
+        :data:`DISPERSION_MODES` columns of each generated ``(n_frames, d)`` trajectory, pooled
+        over seeds for the dispersion; ``drawn``, the group of each generated piece of ours.
+    generated : dict
+        This seed's trajectories (:func:`replicate.pipeline.generate`).
+    """
+    Y = np.asarray(Y, float)
+    targets = {"training": Y} if reference is None else {"training": Y, "heldout": np.asarray(reference, float)}
+    gen = generate(fitted.models, Y, len(Y), seed, junction=junction)
+    scores = {t: {m: score(T, gen[m], pairs=pairs) for m in MODELS if m in gen} for t, T in targets.items()}
+    if fitted.split is not None:
+        train, held = Y[:fitted.n_train], Y[fitted.n_train:]
+        split = generate(fitted.split, train, len(train), seed, junction=junction)
+        scores["heldout"] = {m: score(held, split[m], pairs=pairs) for m in MODELS if m in split}
+    record = {"seed": seed, "scores": scores, "measures": _measures(gen, Y, fps),
+              "modes": {m: gen[m][:, :DISPERSION_MODES] for m in MODELS if m in gen},
+              "drawn": gen["labels"][gen["starts"]]}
+    return record, gen
 
 
 def _measures(gen: dict, Y: np.ndarray, fps: float) -> dict:
@@ -192,36 +258,62 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
     generated : dict
         The first seed's trajectories of every generator (:func:`replicate.pipeline.generate`).
     """
+    fitted = fit(Y, fps, reference=reference, train_share=train_share, **behaviour_params)
+    t = time.perf_counter()
+    records, first = [], None
+    for k in range(n_seeds):
+        record, gen = run_seed(fitted, Y, fps, seed + k, reference=reference, pairs=pairs, junction=junction)
+        records.append(record)
+        first = first or gen
+    results = assemble(fitted, Y, fps, records, reference=reference, seed=seed, pairs=pairs, junction=junction)
+    results["timings"] = {"fit": fitted.seconds, "generate_and_score": time.perf_counter() - t}
+    return results, fitted.models, first
+
+
+def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
+             reference: np.ndarray | None = None, seed: int = 0, pairs: str = "upper",
+             junction: str = "early") -> dict:
+    """The results of :func:`evaluate` (without ``timings``) from the fits and every seed's record.
+
+    Parameters
+    ----------
+    fitted : Fitted
+        From :func:`fit`.
+    Y : (n_frames, d) ndarray
+    fps : float
+    records : list of dict
+        :func:`run_seed`'s records of seeds ``seed, seed + 1, ...``, in that order.
+    reference : (n_reference, d) ndarray, optional
+    seed, pairs, junction :
+        As given to :func:`evaluate` (``seed`` is the first seed).
+
+    Returns
+    -------
+    dict
+        The ``results.json`` schema of :func:`evaluate`, but ``timings``.
+    """
     Y = np.asarray(Y, float)
-    if not 0 < train_share < 1:
-        raise InputError(f"train_share={train_share} must lie strictly between 0 and 1")
-    timings = {}
-    t = time.perf_counter()
-    models = fit_models(Y, fps, **behaviour_params)
-    timings["fit"] = time.perf_counter() - t
-    t = time.perf_counter()
-    targets = {"training": Y} if reference is None else {"training": Y, "heldout": np.asarray(reference, float)}
-    scores, first, means = _generate_and_score(models, Y, targets, n_seeds, seed, pairs, junction, fps)
-    if reference is None:
-        n = int(round(train_share * len(Y)))
-        train, held = Y[:n], Y[n:]
-        split_models = fit_models(train, fps, require_stable_ar2=False, **behaviour_params)
-        scores["heldout"] = _generate_and_score(split_models, train, {"heldout": held}, n_seeds, seed, pairs,
-                                                junction)[0]["heldout"]
-        heldout = {"kind": "split", "train_frames": n, "heldout_frames": len(held)}
-        if "ar2" not in split_models:
-            heldout["note"] = (f"the AR(2) fit to the first {n} frames is unstable (its simulation would "
-                               "diverge), so AR(2) has no held-out score")
-    else:
+    scores = {side: {m: [r["scores"][side][m] for r in records if m in r["scores"][side]] for m in MODELS}
+              for side in ("training", "heldout")}
+    if fitted.split is None:
         train, held = Y, np.asarray(reference, float)
         heldout = {"kind": "second take", "train_frames": len(Y), "heldout_frames": len(held)}
         scores["training"]["take2"] = [score(Y, held, pairs=pairs)]
+    else:
+        n = fitted.n_train
+        train, held = Y[:n], Y[n:]
+        heldout = {"kind": "split", "train_frames": n, "heldout_frames": len(held)}
+        if "ar2" not in fitted.split:
+            heldout["note"] = (f"the AR(2) fit to the first {n} frames is unstable (its simulation would "
+                               "diverge), so AR(2) has no held-out score")
     scores["heldout"]["replay"] = [score(held, train, pairs=pairs)]
-    timings["generate_and_score"] = time.perf_counter() - t
-
-    bm = models["behaviour"]
+    means = {k: np.mean([r["measures"][k] for r in records], axis=0) for k in records[0]["measures"]}
+    means.update({f"dispersion_{m}": measures.dispersion(np.concatenate([r["modes"][m] for r in records]), Y)
+                  for m in MODELS if m in records[0]["modes"]})
+    n_seeds = len(records)
+    bm = fitted.models["behaviour"]
     sizes = np.bincount(bm.labels_, minlength=bm.n_groups_)
-    drawn = first["labels"][first["starts"]]
+    drawn = np.asarray(records[0]["drawn"])
     visited = np.unique(drawn)
     unvisited = np.setdiff1d(np.arange(len(sizes)), visited)
     p_miss = miss_probabilities(bm.vlmm_, len(drawn), rng=seed)
@@ -249,6 +341,5 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
                    "p_unvisited": p_miss.tolist(),
                    "unexpected_unvisited": [int(k) for k in unvisited if p_miss[k] < RARE]},
         "segmentation": {"modes": len(seg.modes), "nodes": len(seg.nodes), "pieces": len(bm.pieces_)},
-        "timings": timings,
     }
-    return results, models, first
+    return results
