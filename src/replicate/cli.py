@@ -7,6 +7,7 @@
     replicate fit TRAJECTORY.npz --out MODEL.npz
     replicate generate MODEL.npz --frames N --out GENERATED.npz
     replicate compare REFERENCE.npz GENERATED.npz    (or a run's trajectories.npz[:NAME])
+    replicate sweep SWEEP.toml [--out DIR] [--scheduler ADDRESS | --workers N] [--auto-annotate N]
 
 Outputs never touch what they should not: ``--out`` is refused when it is empty, the current
 folder or a parent of it, an input or inside or around one, or an existing file or folder that
@@ -287,6 +288,18 @@ def cmd_compare(args) -> None:
           "\n".join(f"{k:8s} {v}" for k, v in result.items()))
 
 
+def cmd_sweep(args) -> None:
+    from .sweep import run_sweep
+    from .sweepfile import read_sweep
+
+    sweep = read_sweep(args.sweep, out=args.out, auto_annotate=args.auto_annotate)
+    outcome = run_sweep(sweep, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
+                        log=lambda text: _log(args, text))
+    done = sum(outcome.computed.values())
+    print(f"{len(outcome.table)} rows ({outcome.errors} with an error); {done} tasks computed, "
+          f"{sum(outcome.reused.values())} reused: {outcome.out / 'table.csv'}, {outcome.out / 'summary.csv'}")
+
+
 # --- parsing ------------------------------------------------------------------------------------------
 
 class _Parser(argparse.ArgumentParser):
@@ -393,6 +406,18 @@ def _parser() -> argparse.ArgumentParser:
                                      "run's trajectories.npz[:NAME] (ours, ours_no_residuals, ar2, iid; default ours)")
     s.add_argument("--pairs", choices=("upper", "all"), default="upper")
     s.add_argument("--json", action="store_true", help="print JSON")
+    s = add("sweep", cmd_sweep, "videos x settings x seeds on Dask distributed, resumable, into one table")
+    s.add_argument("sweep", help="the sweep file (.toml, .yaml or .yml): videos, grid, seeds, out")
+    s.add_argument("--out", help="output folder (default: the file's out): new, empty, or an earlier sweep's, "
+                                 "whose finished tasks are reused")
+    where = s.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="a running Dask scheduler (tcp://HOST:8786, e.g. from dask-jobqueue); "
+                            "default: a local cluster")
+    where.add_argument("--workers", type=_at_least(1), default=None,
+                       help="worker processes of the local cluster (default: the machine's cores)")
+    s.add_argument("--auto-annotate", type=_at_least(2), metavar="N",
+                   help="dlib annotates N frames of the videos that give no annotations")
     return p
 
 

@@ -52,6 +52,13 @@ class GaussianIID:
         self.mean = Y.mean(axis=0)
         self.cov = np.atleast_2d(np.cov(Y, rowvar=False))
 
+    @classmethod
+    def from_moments(cls, mean: np.ndarray, cov: np.ndarray) -> "GaussianIID":
+        """The floor with a given ``(d,)`` mean and ``(d, d)`` covariance (a stored fit)."""
+        model = cls.__new__(cls)
+        model.mean, model.cov = np.asarray(mean, float), np.atleast_2d(np.asarray(cov, float))
+        return model
+
     def simulate(self, n: int, rng=None) -> np.ndarray:
         """``(n, d)`` independent draws."""
         return np.random.default_rng(rng).multivariate_normal(self.mean, self.cov, size=n)
