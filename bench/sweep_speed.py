@@ -1,0 +1,134 @@
+"""The sweep on Dask: speed-up of 2 local workers against 1, scheduler overhead per task, and the
+cost of a large sweep scaled from the per-task costs measured here.
+
+The sweep: the synthetic V1 and V2 (with their second takes; rendered into data/synth/ if
+missing, as `make data` does) x the book's sensitivity grid (K in auto, 4, 12, 20 x n in auto,
+10, 40: 12 settings) x 3 seeds; tracking included. Each run starts from an empty output folder.
+
+    .venv/bin/python bench/sweep_speed.py [--seeds 3] [--keep DIR]
+
+Targets: speed-up of 2 workers over 1 >= 1.7. The machine's load average is printed beside it:
+other processes on the same cores lower the speed-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "data" / "synth"
+TARGET_SPEEDUP = 1.7
+#: The scaled sweep of the issue: videos x settings x seeds, on these core counts.
+SCALE = (100, 27, 5)
+CORES = (1, 2, 64)
+GRID = {"n_groups": ["auto", 4, 12, 20], "n_neighbours": ["auto", 10, 40]}
+
+
+def sweep_file(folder: Path, seeds: int) -> Path:
+    lines = [f"seed = 0\nn_seeds = {seeds}\n"]
+    for name, scenario in (("V1", "no"), ("V2", "expressions")):
+        lines.append(f'[[videos]]\nname = "{name}"\nvideo = "{DATA / scenario / "video.mp4"}"\n'
+                     f'annotations = "{DATA / scenario / "annotations"}"\n'
+                     f'reference_video = "{DATA / f"{scenario}-take2" / "video.mp4"}"\n'
+                     f'reference_annotations = "{DATA / f"{scenario}-take2" / "annotations"}"\n')
+    lines.append("[grid]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in GRID.items()))
+    path = folder / "sweep.toml"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def task_seconds(out: Path) -> dict:
+    """Per stage, the compute seconds of every stored task (from its JSON); a setting task's own
+    time is its ``generate_and_score`` less its seeds'."""
+    def read(pattern):
+        return [json.loads(p.read_text()) for p in (out / "tasks").glob(pattern)]
+
+    seeds = read("seed/*/record.json")
+    by_setting: dict = {}
+    for r in seeds:
+        by_setting[r["video"], r["setting"]] = by_setting.get((r["video"], r["setting"]), 0.0) + r["seconds"]
+    return {"track": {r["video"]: r["seconds"] for r in read("track/*/track.json")},
+            "fit": [r["seconds"] for r in read("fit/*/fit.json")],
+            "seed": [r["seconds"] for r in seeds],
+            "setting": [r["timings"]["generate_and_score"] - by_setting[r["video"], r["setting"]]
+                        for r in read("setting/*/results.json")]}
+
+
+def overhead_per_task(workers: int = 2, n: int = 500) -> float:
+    """Wall seconds per no-op task through a local cluster, submitted and awaited as the sweep does."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=":0") as cluster, \
+            Client(cluster) as client:
+        client.submit(abs, -1).result()          # warm up
+        t = time.perf_counter()
+        list(as_completed([client.submit(abs, -i, key=f"noop-{i}") for i in range(n)]))
+        return (time.perf_counter() - t) / n
+
+
+def main(argv=None) -> int:
+    from data_synth.generate import render_sequence
+    from replicate.sweep import run_sweep
+    from replicate.sweepfile import read_sweep
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--keep", help="keep the sweeps' output folders here")
+    args = p.parse_args(argv)
+    for scenario in ("no", "expressions"):
+        for seed, suffix in ((1, ""), (2, "-take2")):
+            render_sequence(scenario, DATA / f"{scenario}{suffix}", seed=seed, progress=False)
+    tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="sweep-bench-"))
+    tmp.mkdir(parents=True, exist_ok=True)
+    spec = sweep_file(tmp, args.seeds)
+    wall, outs = {}, {}
+    for workers in (1, 2):
+        out = tmp / f"workers{workers}"
+        load = os.getloadavg()[0]
+        t = time.perf_counter()
+        outcome = run_sweep(read_sweep(spec, out=out), workers=workers, progress=False)
+        wall[workers] = time.perf_counter() - t
+        outs[workers] = outcome
+        print(f"{workers} worker(s): {wall[workers]:.1f} s for {sum(outcome.computed.values())} tasks "
+              f"({outcome.errors} error rows; load average before {load:.1f})")
+    assert outs[1].table.equals(outs[2].table), "the two sweeps' tables differ"
+    speedup = wall[1] / wall[2]
+    print(f"speed-up, 2 workers against 1: {speedup:.2f}x (target >= {TARGET_SPEEDUP}): "
+          f"{'PASS' if speedup >= TARGET_SPEEDUP else 'MISS'}")
+    overhead = overhead_per_task()
+    print(f"scheduler overhead per task (500 no-op tasks on 2 workers): {overhead * 1e3:.2f} ms")
+
+    costs = task_seconds(tmp / "workers1")
+    n_tasks = sum(outs[1].computed.values())
+    total = sum(costs["track"].values()) + sum(costs["fit"]) + sum(costs["seed"]) + sum(costs["setting"])
+    print(f"1 worker: {total:.1f} s of task compute in {wall[1]:.1f} s wall "
+          f"({(wall[1] - total) / n_tasks * 1e3:.1f} ms a task beyond the compute)")
+    mean = {k: sum(v) / len(v) for k, v in costs.items() if k != "track" and v}
+    track = costs["track"].get("V2", max(costs["track"].values()))
+    print("per-task costs (V1 and V2, 1 worker): track " + ", ".join(f"{k} {v:.1f} s" for k, v in costs["track"].items())
+          + f"; fit {mean['fit']:.3f} s, seed {mean['seed']:.3f} s, setting {mean['setting']:.3f} s (means)")
+    videos, settings, seeds = SCALE
+    counts = {"track": videos, "fit": videos * settings, "seed": videos * settings * seeds,
+              "setting": videos * settings}
+    work = counts["track"] * track + sum(counts[k] * mean[k] for k in ("fit", "seed", "setting"))
+    chain = track + mean["fit"] + mean["seed"] + mean["setting"]
+    tasks = sum(counts.values())
+    print(f"scaled: {videos} videos x {settings} settings x {seeds} seeds = {tasks} tasks, "
+          f"{work / 3600:.1f} CPU hours at V2's costs (1069 frames; a video's track {track:.0f} s)")
+    print(f"  bounds: the work over the cores; one video's chain ({chain:.0f} s); the scheduler's "
+          f"{tasks} x {overhead * 1e3:.1f} ms = {tasks * overhead:.0f} s")
+    for cores in CORES:
+        est = max(work / cores, chain, tasks * overhead)
+        print(f"  on {cores:3d} cores: about {est / 3600:.2f} h")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+    sys.exit(main())
