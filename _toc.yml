@@ -18,3 +18,5 @@ chapters:
       - file: book/video_cap12_edit
       - file: book/video_cap13_edit2
   - file: book/interpretations
+    sections:
+      - file: book/sweep

@@ -29,7 +29,7 @@ def test_book_builds_strictly(tmp_path):
     assert typeset and int(typeset.group(1)) == int(typeset.group(2)) > 10, r.stderr[-2000:]
     assert (tmp_path / "_build" / "html" / "_static" / "mathjax" / "tex-chtml.js").is_file()
     for page in ("method", "synthetic_faces", "appearance_model", "table1", "video_no", "video_expressions",
-                 "video_dialog", "real_footage", "video_cap12_edit", "video_cap13_edit2", "interpretations"):
+                 "video_dialog", "real_footage", "video_cap12_edit", "video_cap13_edit2", "interpretations", "sweep"):
         assert (html / f"{page}.html").is_file(), page
     assert "V3: dialog" in (html / "video_dialog.html").read_text()
     assert "frame/s]" not in (html / "video_no.html").read_text()          # no progress bars on the page
