@@ -476,10 +476,16 @@ def run_sweep(sweep: Sweep, out=None, *, scheduler: str | None = None, workers: 
                 else:
                     futures[tk] = client.submit(setting_task, root, t, *deps, seed=sweep.seed, pairs=sweep.pairs,
                                                 junction=setting["junction"], key=name)
-            with tqdm(total=len(futures), desc="sweep", unit="task", disable=not progress) as bar:
-                for _ in as_completed(list(futures.values())):
+            # each future is let go once it is done, so the cluster frees its result as soon as the
+            # tasks reading it have run
+            place = {f.key: tk for tk, f in futures.items()}
+            pending, futures, failures = as_completed(list(futures.values())), None, {}
+            with tqdm(total=len(place), desc="sweep", unit="task", disable=not progress) as bar:
+                for fut in pending:
+                    tk = place[fut.key]
+                    if not _done(out, *tk):
+                        failures[tk] = _failure(tk, fut)
                     bar.update()
-            failures = _failures(tasks, futures, out)
         finally:
             client.close()
             if cluster is not None:
@@ -510,19 +516,14 @@ def _needed(tasks: dict, todo: set) -> set:
     return needed
 
 
-def _failures(tasks: dict, futures: dict, out: Path) -> dict:
-    """``{(stage, key): message}`` of the submitted tasks that did not store a result."""
-    failures = {}
-    for tk, fut in futures.items():
-        if _done(out, *tk):
-            continue
-        if fut.status == "error":
-            failures[tk] = _one_line(fut.exception())
-        else:
-            result = fut.result()
-            failures[tk] = (f"{result.stage}: {result.message}" if isinstance(result, Failed)
-                            else f"{tk[0]}: no stored result")
-    return failures
+def _failure(tk: tuple, fut) -> str:
+    """The one-line message of a finished task that stored no result: its :class:`Failed`, or
+    what Dask raised (a worker lost too often, ...)."""
+    try:
+        result = fut.result()
+    except Exception as err:
+        return f"{tk[0]}: {_one_line(err)}"
+    return f"{result.stage}: {result.message}" if isinstance(result, Failed) else f"{tk[0]}: no stored result"
 
 
 def _tables(sweep: Sweep, tasks: dict, out: Path, failures: dict):
