@@ -186,10 +186,6 @@ def _done(root, stage: str, key: str) -> bool:
     return (_folder(root, stage, key) / MARKER).is_file()
 
 
-def _write_json(path: Path, data: dict) -> None:
-    write_results(path, data)
-
-
 def _read_json(path: Path) -> dict:
     return json.loads(Path(path).read_text())
 
@@ -295,7 +291,7 @@ def track_task(root, task: Task, entry: VideoEntry):
             Y = Y[:entry.frames]
         arrays = {"Y": Y} if reference is None else {"Y": Y, "reference": reference}
         write_npz_atomic(tmp / "trajectory.npz", arrays)
-        _write_json(tmp / "track.json", {"video": entry.name, "source": entry.trajectory or entry.video,
+        write_results(tmp / "track.json", {"video": entry.name, "source": entry.trajectory or entry.video,
                                          "fps": float(fps), "frames": len(Y), "d": Y.shape[1],
                                          "reference_frames": None if reference is None else len(reference),
                                          "tracking": report, "seconds": time.perf_counter() - t})
@@ -315,7 +311,7 @@ def fit_task(root, task: Task, track, params: dict, train_share: float):
         _save_models(tmp, "", fitted.models)
         if fitted.split is not None:
             _save_models(tmp, "split-", fitted.split)
-        _write_json(tmp / "fit.json", {"params": params, "split": fitted.split is not None,
+        write_results(tmp / "fit.json", {"params": params, "split": fitted.split is not None,
                                        "n_train": fitted.n_train, "seconds": fitted.seconds})
         return fitted
     return _stage(root, task, compute, _load_fit, (track,))
@@ -329,7 +325,7 @@ def seed_task(root, task: Task, track, fitted, pairs: str, junction: str):
                              pairs=pairs, junction=junction)
         record["seconds"] = time.perf_counter() - t
         write_npz_atomic(tmp / "modes.npz", record["modes"])
-        _write_json(tmp / "record.json", {"video": task.video, "setting": task.setting, "seed": task.seed,
+        write_results(tmp / "record.json", {"video": task.video, "setting": task.setting, "seed": task.seed,
                                           "scores": _overlaps_to_json(record["scores"]),
                                           "measures": record["measures"], "drawn": record["drawn"].tolist(),
                                           "seconds": record["seconds"]})
@@ -345,7 +341,7 @@ def setting_task(root, task: Task, track, fitted, *records, seed: int, pairs: st
                            seed=seed, pairs=pairs, junction=junction)
         results["timings"] = {"fit": fitted.seconds,
                               "generate_and_score": sum(r["seconds"] for r in records) + time.perf_counter() - t}
-        _write_json(tmp / "results.json", {"video": task.video, "setting": task.setting, **results})
+        write_results(tmp / "results.json", {"video": task.video, "setting": task.setting, **results})
         return {"video": task.video, "setting": task.setting}
     return _stage(root, task, compute, lambda folder: {"video": task.video, "setting": task.setting},
                   (track, fitted, *records))
