@@ -3,7 +3,9 @@ cost of a large sweep scaled from the per-task costs measured here.
 
 The sweep: the synthetic V1 and V2 (with their second takes; rendered into data/synth/ if
 missing, as `make data` does) x the book's sensitivity grid (K in auto, 4, 12, 20 x n in auto,
-10, 40: 12 settings) x 3 seeds; tracking included. Each run starts from an empty output folder.
+10, 40: 12 settings) x 3 seeds. A first sweep tracks the two videos (and times it); the timed
+runs on 1 and 2 workers start from output folders holding only those two track tasks, so they
+time the grid: every fit, seed and setting task.
 
     .venv/bin/python bench/sweep_speed.py [--seeds 3] [--keep DIR]
 
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -74,6 +77,7 @@ def overhead_per_task(workers: int = 2, n: int = 500) -> float:
 
 def main(argv=None) -> int:
     from data_synth.generate import render_sequence
+    from replicate.outputs import MARKER
     from replicate.sweep import run_sweep
     from replicate.sweepfile import read_sweep
 
@@ -87,9 +91,16 @@ def main(argv=None) -> int:
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="sweep-bench-"))
     tmp.mkdir(parents=True, exist_ok=True)
     spec = sweep_file(tmp, args.seeds)
+    t = time.perf_counter()
+    tracked = run_sweep(read_sweep(spec, out=tmp / "tracked"), workers=2, progress=False)
+    print(f"tracking V1 and V2 (and their second takes) on 2 workers: {time.perf_counter() - t:.1f} s, "
+          f"{tracked.computed['track']} track tasks")
     wall, outs = {}, {}
     for workers in (1, 2):
         out = tmp / f"workers{workers}"
+        shutil.rmtree(out, ignore_errors=True)
+        shutil.copytree(tmp / "tracked" / "tasks" / "track", out / "tasks" / "track")
+        shutil.copy2(tmp / "tracked" / MARKER, out / MARKER)          # an earlier sweep's folder
         load = os.getloadavg()[0]
         t = time.perf_counter()
         outcome = run_sweep(read_sweep(spec, out=out), workers=workers, progress=False)
@@ -105,13 +116,15 @@ def main(argv=None) -> int:
     print(f"scheduler overhead per task (500 no-op tasks on 2 workers): {overhead * 1e3:.2f} ms")
 
     costs = task_seconds(tmp / "workers1")
+    costs["track"] = task_seconds(tmp / "tracked")["track"]
     n_tasks = sum(outs[1].computed.values())
     total = sum(costs["track"].values()) + sum(costs["fit"]) + sum(costs["seed"]) + sum(costs["setting"])
-    print(f"1 worker: {total:.1f} s of task compute in {wall[1]:.1f} s wall "
-          f"({(wall[1] - total) / n_tasks * 1e3:.1f} ms a task beyond the compute)")
+    grid = total - sum(costs["track"].values())
+    print(f"1 worker: {grid:.1f} s of task compute in {wall[1]:.1f} s wall "
+          f"({(wall[1] - grid) / n_tasks * 1e3:.1f} ms a task beyond the compute, cluster start included)")
     mean = {k: sum(v) / len(v) for k, v in costs.items() if k != "track" and v}
     track = costs["track"].get("V2", max(costs["track"].values()))
-    print("per-task costs (V1 and V2, 1 worker): track " + ", ".join(f"{k} {v:.1f} s" for k, v in costs["track"].items())
+    print("per-task costs (V1 and V2): track " + ", ".join(f"{k} {v:.1f} s" for k, v in costs["track"].items())
           + f"; fit {mean['fit']:.3f} s, seed {mean['seed']:.3f} s, setting {mean['setting']:.3f} s (means)")
     videos, settings, seeds = SCALE
     counts = {"track": videos, "fit": videos * settings, "seed": videos * settings * seeds,
