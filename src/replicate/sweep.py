@@ -14,7 +14,7 @@ the fitted models travel between workers as task results; the client reads only 
 
 Every task writes its result, whole, to ``OUT/tasks/STAGE/KEY/`` (built under a temporary name
 and renamed in, :func:`replicate.outputs.output_folder`), where ``KEY`` is a hash of its inputs:
-the content of the video, annotations and trajectory files, the settings, the seed and
+the content of the video and annotation files (of a trajectory, its frames), the settings, the seed and
 :func:`code_version`. A task whose folder exists is read, not recomputed; so a sweep that was
 interrupted, or whose worker was killed, resumes where it stopped, and a retried task rewrites
 the same folder (same key, same content), so no row is lost or doubled. A task that fails (a
@@ -92,14 +92,19 @@ def _folder_digest(folder) -> str:
     return h.hexdigest()
 
 
-def _source_digest(spec: str | None) -> str | None:
-    """The digest of ``FILE`` or ``FILE:NAME`` (the name kept), None for None."""
+def _trajectory_digest(spec: str | None) -> str | None:
+    """The digest of a trajectory's content (``FILE`` or ``FILE:NAME``): its frames and frame
+    rate, so that the same trajectory saved again keeps its key; the file's bytes where it does
+    not load (its track task then reports why). None for None."""
     if spec is None:
         return None
-    path, sep, name = spec.rpartition(":")
-    if sep and name and Path(path).is_file():
-        return f"{_file_digest(path)}:{name}"
-    return _file_digest(spec)
+    from .pipeline import load_trajectory
+
+    try:
+        Y, fps = load_trajectory(*_split_source(spec))
+    except InputError:
+        return _file_digest(_split_source(spec)[0])
+    return hashlib.sha256(repr((Y.shape, fps)).encode() + np.ascontiguousarray(Y).tobytes()).hexdigest()
 
 
 def _key(**parts) -> str:
@@ -150,7 +155,7 @@ def plan(sweep: Sweep, code: str | None = None) -> dict:
     tasks: dict = {}
     for v in sweep.videos:
         if v.trajectory:
-            source = {"trajectory": _source_digest(v.trajectory), "reference": _source_digest(v.reference)}
+            source = {"trajectory": _trajectory_digest(v.trajectory), "reference": _trajectory_digest(v.reference)}
         else:
             source = {"video": _file_digest(v.video),
                       "annotations": None if v.annotations is None else _folder_digest(v.annotations),
