@@ -15,7 +15,7 @@ from replicate.video import write_video
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real"
 HAS_DLIB = importlib.util.find_spec("dlib") is not None
-SUBCOMMANDS = ("run", "report", "annotate", "track", "fit", "generate", "compare")
+SUBCOMMANDS = ("run", "report", "annotate", "track", "fit", "generate", "compare", "sweep")
 
 
 def replicate(*args):
