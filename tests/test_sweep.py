@@ -82,7 +82,7 @@ def test_same_results_as_evaluate_run_serially(inputs, baseline):
     assert len(results) == 4                          # the good videos x 2 settings; the bad one failed
     for name in VIDEOS:
         _, tracked, fps = pipeline.track_video(inputs / name / "video.mp4", inputs / f"{name}-annotations")
-        for n_groups, label in ((None, "n_groups=auto junction=early"), (3, "n_groups=3 junction=early")):
+        for n_groups, label in ((None, "n_groups=auto junction=smooth"), (3, "n_groups=3 junction=smooth")):
             serial, _, _ = evaluation.evaluate(tracked.c, fps, n_seeds=2, seed=0, n_groups=n_groups)
             swept = results[name, label]
             serial.pop("timings"), swept.pop("timings")

@@ -135,7 +135,7 @@ def fit(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, train
 
 
 def run_seed(fitted: Fitted, Y: np.ndarray, fps: float, seed: int, *, reference: np.ndarray | None = None,
-             pairs: str = "upper", junction: str = "early") -> tuple[dict, dict]:
+             pairs: str = "upper", junction: str = "smooth") -> tuple[dict, dict]:
     """Generate ``len(Y)`` frames from every generator with one seed and score them.
 
     Parameters
@@ -272,7 +272,7 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
 
 def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
              reference: np.ndarray | None = None, seed: int = 0, pairs: str = "upper",
-             junction: str = "early") -> dict:
+             junction: str = "smooth") -> dict:
     """The results of :func:`evaluate` (without ``timings``) from the fits and every seed's record.
 
     Parameters

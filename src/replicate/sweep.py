@@ -112,7 +112,7 @@ def _key(**parts) -> str:
 
 
 def _label(setting: dict) -> str:
-    """``"n_groups=4 junction=early"``: a setting's parameters, "auto" for those left to the data."""
+    """``"n_groups=4 junction=smooth"``: a setting's parameters, "auto" for those left to the data."""
     return " ".join(f"{k}={AUTO if v is None else v}" for k, v in setting.items())
 
 

@@ -30,7 +30,7 @@ to the file's folder::
     n_groups = ["auto", 4, 12]
     n_neighbours = ["auto"]
     every = ["auto", 1]
-    junction = ["early"]
+    junction = ["smooth"]
 
 The grid's keys are :class:`replicate.behaviour.BehaviourModel`'s parameters and ``junction``.
 """
@@ -210,7 +210,7 @@ def _grid(path: Path, raw) -> dict:
         if len(set(map(repr, values))) != len(values):
             raise InputError(f"{path}: grid.{key} repeats a value")
         grid[key] = list(values)
-    grid.setdefault("junction", ["early"])
+    grid.setdefault("junction", ["smooth"])
     return grid
 
 
