@@ -245,7 +245,8 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
           against the training's, of every seed's frames pooled; and ``piece_weighted``, the
           training's own spread with every piece weighted equally against its frames'
           (:func:`replicate.measures.piece_weighted_spread`), what a group model that weighs its
-          members equally can reach;
+          members equally can reach; and ``reference``, the held-out data's spread against the
+          training data's, how far two samples of the behaviour differ;
         - ``groups``: ``sizes`` (members per group), ``visited`` (groups our first generated
           trajectory uses), ``unvisited_share`` (the unvisited groups' share of the training
           pieces), ``p_unvisited`` (per group, the VLMM's probability that a label sequence as
@@ -335,7 +336,8 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
                          "reference": measures.memorisation(held, train),
                          "singleton_pieces": float(np.mean(sizes[drawn] == 1))},
         "dispersion": {**{m: means[f"dispersion_{m}"].tolist() for m in MODELS},
-                       "piece_weighted": measures.piece_weighted_spread(Y, bm.pieces_).tolist()},
+                       "piece_weighted": measures.piece_weighted_spread(Y, bm.pieces_).tolist(),
+                       "reference": measures.dispersion(held, train).tolist()},
         "groups": {"sizes": sizes.tolist(), "visited": len(visited),
                    "unvisited_share": float(sizes[unvisited].sum() / sizes.sum()),
                    "p_unvisited": p_miss.tolist(),
