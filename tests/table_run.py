@@ -48,7 +48,7 @@ def table(results: dict) -> dict:
                   for side, models in MODELS.items() for m in models for k in KINDS}
         out[s].update({k: round(v, 3) for k, v in r["claims"].items()})
         out[s].update({f"memorisation_{k}": round(v, 3) for k, v in r["memorisation"].items()})
-        out[s].update({f"dispersion_{m}_mode{i + 1}": round(v, 3) for m in ("ours", "ar2", "piece_weighted")
+        out[s].update({f"dispersion_{m}_mode{i + 1}": round(v, 3) for m in ("ours", "ar2", "piece_weighted", "reference")
                        for i, v in enumerate(r["dispersion"][m])})
     return out
 

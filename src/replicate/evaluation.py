@@ -235,7 +235,7 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
         - ``claims``: junction/within step ratios (``jump_ratio_ours``,
           ``jump_ratio_no_residuals``, and ``jump_ratio_training``: the training trajectory's own
           step into its node frames against its other steps, the level to compare with), jitter (``jitter_ours``, ``jitter_ar2``: acceleration
-          power above 5 Hz against the training's) and swings per second (``swings_*``),
+          power above 5 Hz against the training's; ``jitter_reference``: the held-out data's) and swings per second (``swings_*``),
           averaged over the seeds;
         - ``memorisation``: share of generated frames within 0.05 training spreads of a training
           frame (``ours``, ``ar2``: averaged over the seeds; ``reference``: the held-out data),
@@ -330,6 +330,7 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
             "jump_ratio_training": measures.junction_jumps(Y, bm.pieces_[:, 0])["ratio"],
             **{k: float(means[k]) for k in ("jump_ratio_ours", "jump_ratio_no_residuals", "jitter_ours",
                                             "jitter_ar2")},
+            "jitter_reference": measures.high_frequency_ratio(held, train, fps),
             "swings_training": measures.swing_rate(Y, fps),
             "swings_ours": float(means["swings_ours"]), "swings_ar2": float(means["swings_ar2"])},
         "memorisation": {"ours": float(means["memorisation_ours"]), "ar2": float(means["memorisation_ar2"]),
