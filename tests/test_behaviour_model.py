@@ -9,6 +9,7 @@ from replicate.ar import fit_ar2
 from replicate.behaviour import BehaviourModel
 from replicate.behaviour.model import SMOOTH_FRAMES
 from replicate.compare import compare
+from replicate.errors import NotFittedError
 from replicate.measures import high_frequency_ratio
 
 FPS = 25.0
@@ -163,8 +164,8 @@ def test_the_residual_process_restores_the_frame_noise(model, plain_model, sourc
 
 def test_no_residuals_means_no_residual_process(model, plain_model):
     """junction="none" is equation 2 with R = 0: the same trajectory with or without the process."""
-    np.testing.assert_array_equal(model.sample(500, rng=2, junction="none")[0],
-                                  plain_model.sample(500, rng=2, junction="none")[0])
+    np.testing.assert_array_equal(model.sample_pieces(500, rng=2, junction="none")[0],
+                                  plain_model.sample_pieces(500, rng=2, junction="none")[0])
 
 
 @pytest.mark.parametrize("junction, reach", [("linear", 1.0), ("early", 0.5)])
@@ -225,7 +226,7 @@ def test_residuals_remove_the_jumps_at_junctions():
     Y, _ = behaviour_source(3000, seed=0, jitter=0.6)
     model = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(Y, FPS)
     at, within = junction_steps(*model.sample(5000, rng=0))
-    at_raw, within_raw = junction_steps(*model.sample(5000, rng=0, junction="none"))
+    at_raw, within_raw = junction_steps(*model.sample_pieces(5000, rng=0, junction="none")[:2])
     # measured over 4 seeds: 0.6-1.0 and 5.2-5.8 times the median step within a piece
     assert np.median(at) < 1.5 * np.median(within)
     assert np.median(at_raw) > 3 * np.median(within_raw)
@@ -251,8 +252,8 @@ def test_determinism_and_save_load(model, tmp_path):
         assert str(z["__kind__"]) == "BehaviourModel" and meta["params"]["n_groups"] == 5
     loaded = BehaviourModel.load(tmp_path / "behaviour")
     for junction in ("linear", "condition", "none"):
-        c, lc = loaded.sample(1000, rng=11, junction=junction)
-        d, ld = model.sample(1000, rng=11, junction=junction)
+        c, lc, _ = loaded.sample_pieces(1000, rng=11, junction=junction)
+        d, ld, _ = model.sample_pieces(1000, rng=11, junction=junction)
         np.testing.assert_array_equal(c, d)
         np.testing.assert_array_equal(lc, ld)
     np.testing.assert_array_equal(loaded.segmentation_.nodes, model.segmentation_.nodes)
@@ -272,14 +273,14 @@ def test_no_piece_or_context_crosses_a_sequence_boundary(source):
 
 @pytest.mark.parametrize("Y, fps, kwargs, match", [
     (np.full((100, 3), np.nan), FPS, {}, "Y contains NaN"),
-    (np.zeros((100, 0)), FPS, {}, "n_params >= 1"),
-    (np.zeros(100), FPS, {}, r"\(n_frames, n_params\) array"),
+    (np.zeros((100, 0)), FPS, {}, "d=0 columns"),
+    (np.zeros(100), FPS, {}, r"2-D \(n_frames, d\) array"),
     (np.random.default_rng(0).standard_normal((100, 3)), 0, {}, "fps=0 must be a positive"),
     (np.random.default_rng(0).standard_normal((100, 3)), -25, {}, "fps=-25 must be a positive"),
     (np.random.default_rng(0).standard_normal((5, 3)), FPS, {"n_groups": 12},
      "Y has 5 frames; at least n_groups \\+ 1 = 13 are needed"),
     (np.random.default_rng(0).standard_normal((100, 3)), FPS, {"lengths": [50, 40]},
-     "lengths must be positive integers summing to the 100 frames"),
+     "lengths sums to 90 but the data have 100"),
 ])
 def test_bad_input(Y, fps, kwargs, match):
     lengths = kwargs.pop("lengths", None)
@@ -303,7 +304,7 @@ def test_the_units_of_the_trajectory_do_not_matter(source, scale):
     base, scaled = fit_models(Y, FPS), fit_models(scale * Y, FPS)
     assert scaled["behaviour"].time_weight_ == pytest.approx(scale * base["behaviour"].time_weight_)
     assert scaled["behaviour"].n_groups_ == base["behaviour"].n_groups_
-    a, b = generate(base, Y, 1500, seed=3), generate(scaled, scale * Y, 1500, seed=3)
+    a, b = generate(base, 1500, seed=3), generate(scaled, 1500, seed=3)
     for m in ("ours", "ours_no_residuals", "ar2", "iid"):
         np.testing.assert_allclose(b[m], scale * a[m], rtol=1e-6, atol=1e-9 * scale, err_msg=m)
         sa, sb = score(Y, a[m]), score(scale * Y, b[m])
@@ -325,7 +326,7 @@ def test_settings_come_from_the_data_and_the_paper_preset_stays():
 
 
 def test_an_unfitted_model_says_so():
-    with pytest.raises(ValueError, match="not fitted yet: call fit"):
+    with pytest.raises(NotFittedError, match=r"not fitted yet: call fit\(Y, fps\) first"):
         BehaviourModel().sample(10)
 
 

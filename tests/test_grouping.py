@@ -99,5 +99,5 @@ def test_bad_input():
         group_subtrajectories(X)
     with pytest.raises(ValueError, match="max_variance"):
         group_subtrajectories(X, max_variance=-1.0)
-    with pytest.raises(ValueError, match="non-empty"):
+    with pytest.raises(ValueError, match="at least 1 are needed"):
         group_subtrajectories(np.zeros((0, 3)), 1)

@@ -86,7 +86,7 @@ def test_split_vector_inverts_the_layout():
 def test_bad_input():
     with pytest.raises(ValueError, match="NaN"):
         GroupModel().fit(np.full((3, 4), np.nan))
-    with pytest.raises(ValueError, match="non-empty"):
+    with pytest.raises(ValueError, match="at least 1 are needed"):
         GroupModel().fit(np.zeros((0, 4)))
     with pytest.raises(ValueError, match="d=0"):
         split_vector(np.zeros(100), d=0, n_samples=50)

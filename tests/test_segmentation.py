@@ -118,7 +118,7 @@ def test_bad_input():
         segment(np.where(np.arange(len(Y))[:, None] == 5, np.nan, Y))
     with pytest.raises(ValueError, match="at least 3"):
         segment(np.zeros((2, 3)))
-    with pytest.raises(ValueError, match="n_params >= 1"):
+    with pytest.raises(ValueError, match="d=0 columns"):
         segment(np.zeros((10, 0)))
     with pytest.raises(ValueError, match="n_neighbours"):
         mean_shift_modes(Y, len(Y) + 1, 1)

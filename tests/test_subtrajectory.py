@@ -105,7 +105,7 @@ def test_bad_input():
         resample_piece(points, t[::-1])
     with pytest.raises(ValueError, match="NaN"):
         resample_piece(np.where(points > 0.5, np.nan, points), t)
-    with pytest.raises(ValueError, match="n_params >= 1"):
+    with pytest.raises(ValueError, match="d=0 columns"):
         resample_piece(np.zeros((10, 0)), t)
     with pytest.raises(ValueError, match="n_samples"):
         resample_piece(points, t, n_samples=1)

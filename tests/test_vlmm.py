@@ -205,7 +205,7 @@ def test_dict_round_trip_and_text(labels):
     ({"max_depth": -1}, ([0, 1],), "max_depth=-1: must be an integer >= 0"),
     ({"divergence": "js"}, ([0, 1],), "divergence='js'"),
     ({"gamma_min": 0.6}, ([0, 1],), r"gamma_min=0.6: must lie in \[0, 1/n_labels"),
-    ({}, ([0, 1, 2], [2, 2]), "lengths: must be positive integers summing to len"),
+    ({}, ([0, 1, 2], [2, 2]), "lengths sums to 4 but the data have 3"),
     ({}, ([0, 1, 2], None, 2), "n_labels=2: must be at least"),
 ])
 def test_bad_input(kwargs, fit_args, match):

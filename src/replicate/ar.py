@@ -12,49 +12,13 @@ import os
 import numpy as np
 import scipy.linalg
 
+from ._checks import as_trajectory, position_in_sequence, sequence_lengths
 from .errors import InputError
 from .io import read_model, save_model
 
 __all__ = ["AR2Process", "fit_ar2"]
 
 _KIND = "AR2Process"
-
-
-def _as_trajectory(Y, name: str, min_frames: int) -> np.ndarray:
-    """``Y`` as a finite float ``(n_frames, d)`` array with ``d >= 1`` and at least ``min_frames`` rows."""
-    Y = np.asarray(Y, dtype=float)
-    if Y.ndim != 2:
-        raise InputError(f"{name} must be a 2-D (n_frames, d) array, got shape {Y.shape}; "
-                         f"reshape a single dimension with {name}[:, None]")
-    if Y.shape[1] < 1:
-        raise InputError(f"{name} has d=0 dimensions; it needs at least 1 column")
-    if len(Y) < min_frames:
-        raise InputError(f"{name} has {len(Y)} frames; at least {min_frames} are needed")
-    if not np.isfinite(Y).all():
-        raise InputError(f"{name} contains NaN or infinity; drop or interpolate those frames first")
-    return Y
-
-
-def _sequence_lengths(lengths, n_frames: int, name: str, min_length: int = 1) -> np.ndarray:
-    """Validated ``(n_sequences,)`` int array of sequence lengths summing to ``n_frames``."""
-    if lengths is None:
-        return np.array([n_frames])
-    arr = np.asarray(lengths)
-    if arr.ndim != 1 or len(arr) == 0 or not np.issubdtype(arr.dtype, np.integer):
-        raise InputError(f"{name} must be a non-empty 1-D sequence of integers, got {lengths!r}")
-    if (arr < min_length).any():
-        raise InputError(f"{name} has sequences shorter than {min_length} frames "
-                         f"(shortest: {arr.min()}); drop or merge them")
-    if arr.sum() != n_frames:
-        raise InputError(f"{name} sums to {arr.sum()} but the data have {n_frames} frames; "
-                         f"the lengths of the concatenated sequences must add up to the frame count")
-    return arr
-
-
-def _position_in_sequence(lengths: np.ndarray) -> np.ndarray:
-    """``(n_frames,)`` index of each frame within its own sequence."""
-    starts = np.cumsum(lengths) - lengths
-    return np.arange(lengths.sum()) - np.repeat(starts, lengths)
 
 
 def _symmetric_sqrt(C: np.ndarray) -> np.ndarray:
@@ -191,19 +155,27 @@ class AR2Process:
         P = scipy.linalg.solve_discrete_lyapunov(self.companion(), Q)
         return (P[:d, :d] + P[:d, :d].T) / 2
 
-    def save(self, path: str | os.PathLike):
-        """Save as one ``path.npz`` archive (see :func:`replicate.io.save_model`); returns its path."""
+    def to_arrays(self) -> tuple[dict, dict]:
+        """The process as ``(arrays, meta)``: its matrices, and its fit's counts as JSON."""
         arrays = {"mean": self.mean, "A1": self.A1, "A2": self.A2, "B0": self.B0}
         if self.residual_cov is not None:
             arrays["residual_cov"] = self.residual_cov
-        return save_model(path, _KIND, arrays, {"n_frames": self.n_frames, "n_transitions": self.n_transitions})
+        return arrays, {"n_frames": self.n_frames, "n_transitions": self.n_transitions}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict, meta: dict) -> "AR2Process":
+        """The process of :meth:`to_arrays`' ``(arrays, meta)``."""
+        return cls(arrays["mean"], arrays["A1"], arrays["A2"], arrays["B0"], residual_cov=arrays.get("residual_cov"),
+                   n_frames=meta.get("n_frames"), n_transitions=meta.get("n_transitions"))
+
+    def save(self, path: str | os.PathLike):
+        """Save as one ``path.npz`` archive (see :func:`replicate.io.save_model`); returns its path."""
+        return save_model(path, _KIND, *self.to_arrays())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "AR2Process":
         """Load a process written by :meth:`save`."""
-        return read_model(path, _KIND, lambda arrays, meta: cls(
-            arrays["mean"], arrays["A1"], arrays["A2"], arrays["B0"], residual_cov=arrays.get("residual_cov"),
-            n_frames=meta.get("n_frames"), n_transitions=meta.get("n_transitions")))
+        return read_model(path, _KIND, cls.from_arrays)
 
     def __repr__(self) -> str:
         return f"AR2Process(d={self.dim}, spectral_radius={self.spectral_radius():.4f})"
@@ -245,10 +217,10 @@ def fit_ar2(Y, lengths=None) -> AR2Process:
     Bettinger & Cootes (FG 2004), section 4, equation 3; Reynard et al. (1996); Blake & Isard,
     *Active Contours* (1998), chapter 11.
     """
-    Y = _as_trajectory(Y, "Y", min_frames=1)
+    Y = as_trajectory(Y, "Y", min_frames=1)
     n, d = Y.shape
-    lengths = _sequence_lengths(lengths, n, "lengths", min_length=3)
-    k = np.flatnonzero(_position_in_sequence(lengths) >= 2)
+    lengths = sequence_lengths(lengths, n, "lengths", min_length=3)
+    k = np.flatnonzero(position_in_sequence(lengths) >= 2)
     if len(k) < 2 * d + 1:
         raise InputError(f"Y has {n} frames in {len(lengths)} sequence(s), i.e. {len(k)} transitions; "
                          f"an AR(2) fit in d={d} dimensions needs at least 2*d + 1 = {2 * d + 1} "

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.stats
 
-from replicate.ar import _as_trajectory, _position_in_sequence, _sequence_lengths
+from ._checks import as_trajectory, position_in_sequence, sequence_lengths
 from .errors import InputError
 
 __all__ = ["Overlap", "scott_bin_widths", "bin_edges", "bhattacharyya", "overlap", "speed",
@@ -45,7 +45,7 @@ def scott_bin_widths(reference) -> np.ndarray:
     Bettinger & Cootes (FG 2004), section 5.1; Scott (1979), "On optimal and data-based
     histograms", Biometrika 66(3).
     """
-    X = _as_trajectory(reference, "reference", min_frames=2)
+    X = as_trajectory(reference, "reference", min_frames=2)
     constant = np.flatnonzero(np.ptp(X, axis=0) == 0)
     if len(constant):
         raise InputError(f"reference is constant in dimension(s) {constant.tolist()}, so Scott's "
@@ -74,7 +74,7 @@ def bin_edges(reference) -> list[np.ndarray]:
     ----------
     Bettinger & Cootes (FG 2004), section 5.1.
     """
-    X = _as_trajectory(reference, "reference", min_frames=2)
+    X = as_trajectory(reference, "reference", min_frames=2)
     h = scott_bin_widths(X)
     lo, hi = X.min(axis=0), X.max(axis=0)
     n = np.maximum(1, np.ceil((hi - lo) / h)).astype(int)
@@ -239,8 +239,8 @@ def overlap(reference, generated, pairs: str = "upper") -> Overlap:
     ----------
     Bettinger & Cootes (FG 2004), section 5.1, equation 4; Bettinger, PhD thesis (2004).
     """
-    R = _as_trajectory(reference, "reference", min_frames=2)
-    G = _as_trajectory(generated, "generated", min_frames=2)
+    R = as_trajectory(reference, "reference", min_frames=2)
+    G = as_trajectory(generated, "generated", min_frames=2)
     return _overlap(R, G, pairs)
 
 
@@ -262,9 +262,9 @@ def speed(Y, lengths=None) -> np.ndarray:
     ----------
     Bettinger & Cootes (FG 2004), section 5.1.
     """
-    Y = _as_trajectory(Y, "Y", min_frames=1)
-    lengths = _sequence_lengths(lengths, len(Y), "lengths")
-    k = np.flatnonzero(_position_in_sequence(lengths) >= 1)
+    Y = as_trajectory(Y, "Y", min_frames=1)
+    lengths = sequence_lengths(lengths, len(Y), "lengths")
+    k = np.flatnonzero(position_in_sequence(lengths) >= 1)
     return Y[k] - Y[k - 1]
 
 
@@ -293,9 +293,9 @@ def compare(reference, generated, pairs: str = "upper", lengths=None,
     ----------
     Bettinger & Cootes (FG 2004), sections 5.1 and 5.2, Table 1.
     """
-    R = _as_trajectory(reference, "reference", min_frames=2)
-    G = _as_trajectory(generated, "generated", min_frames=2)
-    speeds = [_as_trajectory(speed(X, n), f"the speeds of {name} (3 frames in a sequence give 2)", 2)
+    R = as_trajectory(reference, "reference", min_frames=2)
+    G = as_trajectory(generated, "generated", min_frames=2)
+    speeds = [as_trajectory(speed(X, n), f"the speeds of {name} (3 frames in a sequence give 2)", 2)
               for X, n, name in ((R, lengths, "reference"), (G, generated_lengths, "generated"))]
     return {"position": _overlap(R, G, pairs), "speed": _overlap(*speeds, pairs)}
 

@@ -165,11 +165,11 @@ def run_seed(fitted: Fitted, Y: np.ndarray, fps: float, seed: int, *, reference:
     """
     Y = np.asarray(Y, float)
     targets = {"training": Y} if reference is None else {"training": Y, "heldout": np.asarray(reference, float)}
-    gen = generate(fitted.models, Y, len(Y), seed, junction=junction)
+    gen = generate(fitted.models, len(Y), seed, junction=junction)
     scores = {t: {m: score(T, gen[m], pairs=pairs) for m in MODELS if m in gen} for t, T in targets.items()}
     if fitted.split is not None:
         train, held = Y[:fitted.n_train], Y[fitted.n_train:]
-        split = generate(fitted.split, train, len(train), seed, junction=junction)
+        split = generate(fitted.split, len(train), seed, junction=junction)
         scores["heldout"] = {m: score(held, split[m], pairs=pairs) for m in MODELS if m in split}
     record = {"seed": seed, "scores": scores, "measures": _measures(gen, Y, fps),
               "modes": {m: gen[m][:, :DISPERSION_MODES] for m in MODELS if m in gen},

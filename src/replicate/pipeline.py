@@ -17,51 +17,30 @@ from pathlib import Path
 import numpy as np
 
 from .aam import AAMFitter, AAMTracker, TrackResult, build_from_annotations
-from .ar import AR2Process, fit_ar2
+from .baselines import AR2, GaussianIID
 from .behaviour import BehaviourModel
 from .compare import compare, paired_test
 from .errors import InputError
 from .io import read_archive, read_model, save_model, write_text_atomic
 from .video import VideoReader, VideoWriter
 
-__all__ = ["GaussianIID", "track_video", "tracking_report", "save_trajectory", "load_trajectory",
+__all__ = ["BASELINES", "track_video", "tracking_report", "save_trajectory", "load_trajectory",
            "load_tracked_fitter", "min_frames", "require_frames", "fit_models", "generate", "score", "significance",
            "render_trajectory", "write_results",
            "MODELS"]
 
-#: The generators compared, in the order of the table's columns.
-MODELS = ("ours", "ours_no_residuals", "ar2", "iid")
+#: The generators our model is compared with, by name: each a class with ``fit(Y, fps)``,
+#: ``is_stable()`` and ``sample(n_frames, rng) -> (Y, states)`` (:mod:`replicate.baselines`).
+BASELINES = {"ar2": AR2, "iid": GaussianIID}
+#: The generators compared, in the order of the table's columns: ours, ours without its residual
+#: (the same model sampled with ``junction="none"``), and the baselines.
+MODELS = ("ours", "ours_no_residuals", *BASELINES)
 #: Share of frames needing a global search (or failing even after it) above which tracking is
 #: reported as having lost the face. Tracking a face that stays in view needs far fewer: 0.2% of
 #: the synthetic dialog's frames, 0–1.6% of the real clips'.
 LOST_SHARE = 0.05
 #: The archive kinds of the trajectories that `replicate track` and `replicate generate` write.
 TRAJECTORY_KINDS = ("TrackedTrajectory", "GeneratedTrajectory")
-
-
-class GaussianIID:
-    """The floor: independent frames from a Gaussian fitted to the trajectory (no dynamics).
-
-    Parameters
-    ----------
-    Y : (n_frames, d) ndarray
-    """
-
-    def __init__(self, Y: np.ndarray):
-        Y = np.asarray(Y, float)
-        self.mean = Y.mean(axis=0)
-        self.cov = np.atleast_2d(np.cov(Y, rowvar=False))
-
-    @classmethod
-    def from_moments(cls, mean: np.ndarray, cov: np.ndarray) -> "GaussianIID":
-        """The floor with a given ``(d,)`` mean and ``(d, d)`` covariance (a stored fit)."""
-        model = cls.__new__(cls)
-        model.mean, model.cov = np.asarray(mean, float), np.atleast_2d(np.asarray(cov, float))
-        return model
-
-    def simulate(self, n: int, rng=None) -> np.ndarray:
-        """``(n, d)`` independent draws."""
-        return np.random.default_rng(rng).multivariate_normal(self.mean, self.cov, size=n)
 
 
 def track_video(video, annotations, progress: bool = False, index_base: int = 0) -> tuple[AAMFitter, TrackResult, float]:
@@ -236,35 +215,36 @@ def require_frames(Y: np.ndarray, n_groups: int | None = None, what: str = "the 
 
 
 def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, **behaviour_params) -> dict:
-    """Our behaviour model, the AR(2) baseline and the i.i.d. floor, fitted to ``Y``.
+    """Our behaviour model and every baseline of :data:`BASELINES`, fitted to ``Y``.
 
     Parameters
     ----------
     Y : (n_frames, d) ndarray
     fps : float
     require_stable_ar2 : bool
-        Refuse a trajectory whose AR(2) fit is unstable (its simulation would diverge); with
-        False, such a fit is left out of the result instead.
+        Refuse a trajectory whose baseline fit is unstable (the AR(2)'s simulation would
+        diverge); with False, such a fit is left out of the result instead.
     **behaviour_params
         Passed to :class:`BehaviourModel` (``n_groups``, ``n_neighbours``, ``every``, ...).
 
     Returns
     -------
     dict
-        ``{"behaviour": BehaviourModel, "ar2": AR2Process, "iid": GaussianIID}`` (without
-        ``"ar2"`` when it is unstable and not required).
+        ``{"behaviour": BehaviourModel, "ar2": AR2, "iid": GaussianIID}`` (without a baseline
+        that is unstable and not required).
     """
     Y = np.asarray(Y, float)
     require_frames(Y, behaviour_params.get("n_groups"))
-    ar = fit_ar2(Y)
-    if not ar.is_stable() and require_stable_ar2:
-        raise InputError(f"the AR(2) fit is unstable (spectral radius {ar.spectral_radius():.3f}); "
-                         "its simulation would diverge: use a longer or smoother trajectory")
-    models = {"behaviour": BehaviourModel(**behaviour_params).fit(Y, fps), "iid": GaussianIID(Y)}
-    return {**models, "ar2": ar} if ar.is_stable() else models
+    baselines = {name: cls().fit(Y, fps) for name, cls in BASELINES.items()}
+    unstable = [g for g in baselines.values() if not g.is_stable()]
+    if unstable and require_stable_ar2:
+        raise InputError(f"the fit {unstable[0]!r} is unstable: its simulation would diverge; "
+                         "use a longer or smoother trajectory")
+    models = {"behaviour": BehaviourModel(**behaviour_params).fit(Y, fps)}
+    return {**models, **{name: g for name, g in baselines.items() if g.is_stable()}}
 
 
-def generate(models: dict, Y: np.ndarray, n_frames: int, seed: int, junction: str = "smooth") -> dict:
+def generate(models: dict, n_frames: int, seed: int, junction: str = "smooth") -> dict:
     """One trajectory of ``n_frames`` from every generator, all from one seed.
 
     The AR process starts from the first two training points, as in the paper.
@@ -272,19 +252,15 @@ def generate(models: dict, Y: np.ndarray, n_frames: int, seed: int, junction: st
     Returns
     -------
     dict
-        ``{name: (n_frames, d) ndarray}`` for :data:`MODELS` (AR(2) only if fitted); ``"labels"``, the group of every
+        ``{name: (n_frames, d) ndarray}`` for :data:`MODELS` (a baseline only if fitted); ``"labels"``, the group of every
         frame of ours, and ``"starts"``, the first frame of each of its pieces (the same for
         ours without residuals: the same seed draws the same labels and pieces).
     """
     behaviour: BehaviourModel = models["behaviour"]
     ours, labels, starts = behaviour.sample_pieces(n_frames, rng=seed, junction=junction)
     plain, _, _ = behaviour.sample_pieces(n_frames, rng=seed, junction="none")
-    out = {"ours": ours, "ours_no_residuals": plain, "iid": models["iid"].simulate(n_frames, rng=seed),
-           "labels": labels, "starts": starts}
-    if "ar2" in models:
-        ar: AR2Process = models["ar2"]
-        out["ar2"] = ar.simulate(n_frames, rng=seed, initial=np.asarray(Y)[:2])
-    return out
+    out = {"ours": ours, "ours_no_residuals": plain, "labels": labels, "starts": starts}
+    return {**out, **{name: models[name].sample(n_frames, rng=seed)[0] for name in BASELINES if name in models}}
 
 
 def score(Y: np.ndarray, generated: np.ndarray, pairs: str = "upper") -> dict:
@@ -418,7 +394,7 @@ def generate_with_pose(Y: np.ndarray, T: np.ndarray, fps: float, n_frames: int, 
     pose = PoseCoordinates().fit(T, Y)
     YP = np.c_[Y, pose.transform(T)]
     models = fit_models(YP, fps, require_stable_ar2=False, **behaviour_params)
-    gen = generate(models, YP, n_frames, seed, junction=junction)
+    gen = generate(models, n_frames, seed, junction=junction)
     d = Y.shape[1]
     return {m: (gen[m][:, :d], pose.inverse_transform(gen[m][:, d:])) for m in MODELS if m in gen}
 

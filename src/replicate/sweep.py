@@ -213,23 +213,17 @@ def _load_track(folder: Path) -> dict:
 
 
 def _save_models(folder: Path, prefix: str, models: dict) -> None:
-    models["behaviour"].save(folder / f"{prefix}behaviour")
-    write_npz_atomic(folder / f"{prefix}iid.npz", {"mean": models["iid"].mean, "cov": models["iid"].cov})
-    if "ar2" in models:
-        models["ar2"].save(folder / f"{prefix}ar2")
+    for name, model in models.items():
+        model.save(folder / f"{prefix}{name}")
 
 
 def _load_models(folder: Path, prefix: str) -> dict:
-    from .ar import AR2Process
     from .behaviour import BehaviourModel
-    from .pipeline import GaussianIID
+    from .pipeline import BASELINES
 
-    with np.load(folder / f"{prefix}iid.npz", allow_pickle=False) as z:
-        models = {"behaviour": BehaviourModel.load(folder / f"{prefix}behaviour.npz"),
-                  "iid": GaussianIID.from_moments(z["mean"], z["cov"])}
-    if (folder / f"{prefix}ar2.npz").is_file():
-        models["ar2"] = AR2Process.load(folder / f"{prefix}ar2.npz")
-    return models
+    models = {"behaviour": BehaviourModel.load(folder / f"{prefix}behaviour.npz")}
+    return {**models, **{name: cls.load(folder / f"{prefix}{name}.npz") for name, cls in BASELINES.items()
+                         if (folder / f"{prefix}{name}.npz").is_file()}}
 
 
 def _load_fit(folder: Path) -> Fitted:

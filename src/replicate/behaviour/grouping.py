@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._checks import as_matrix
 from ..errors import InputError
 
 __all__ = ["GroupingResult", "group_subtrajectories"]
@@ -121,11 +122,7 @@ def group_subtrajectories(X, n_groups: int | None = None, *,
     ----------
     Paper section 3.4.2; METHOD section 5.
     """
-    X = np.asarray(X, dtype=float)
-    if X.ndim != 2 or len(X) == 0 or X.shape[1] == 0:
-        raise InputError(f"X must be a non-empty (n_subtrajectories, n_features) array, got shape {X.shape}")
-    if not np.isfinite(X).all():
-        raise InputError("X contains NaN or infinity; check the trajectory the sub-trajectories came from")
+    X = as_matrix(X, "X", "n_subtrajectories", "n_features", unit="sub-trajectories")
     P = len(X)
     if n_groups is None and max_variance is None:
         raise InputError("give n_groups (the number of groups K) or max_variance (a stopping threshold)")

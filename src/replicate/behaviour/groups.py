@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..pca import PCA
+from .._checks import as_matrix
 from ..errors import InputError
 
 __all__ = ["GroupModel", "split_vector"]
@@ -57,12 +58,7 @@ class GroupModel:
 
         ``start_dims`` (the piece's ``d``) says which leading coordinates are its first point, for
         the residual variance that conditioning on a start uses; None takes every coordinate."""
-        X = np.asarray(X, dtype=float)
-        if X.ndim != 2 or len(X) == 0 or X.shape[1] == 0:
-            raise InputError(f"X must be a non-empty (n_members, n_features) array of [s; delta] "
-                             f"vectors, got shape {X.shape}")
-        if not np.isfinite(X).all():
-            raise InputError("X contains NaN or infinity")
+        X = as_matrix(X, "X", "n_members", "n_features", hint=" of [s; delta] vectors", unit="members")
         self.pca_ = PCA(self.n_components).fit(X)
         b = self.pca_.transform(X)
         self.b_mean_ = b.mean(axis=0)

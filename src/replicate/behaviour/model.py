@@ -8,6 +8,7 @@ import os
 import numpy as np
 
 from ..ar import AR2Process, fit_ar2
+from .._checks import RequiresFit, as_trajectory, check_fitted, check_fps, sequence_lengths
 from ..errors import InputError
 from ..io import read_model, save_model
 from ..measures import spread
@@ -59,25 +60,6 @@ def default_p_min(n_labels: int) -> float:
     return max(0.01, MIN_CONTEXT_COUNT / max(n_labels, 1))
 
 
-def _check_input(Y, fps, lengths) -> tuple[np.ndarray, float, np.ndarray]:
-    Y = np.asarray(Y, dtype=float)
-    if Y.ndim != 2 or Y.shape[1] == 0:
-        raise InputError(f"Y must be an (n_frames, n_params) array with n_params >= 1, got shape "
-                         f"{Y.shape}; pass one row of appearance parameters per frame")
-    if not np.isfinite(Y).all():
-        raise InputError("Y contains NaN or infinity; drop or interpolate the bad frames first")
-    if not (np.isscalar(fps) and np.isfinite(fps) and fps > 0):
-        raise InputError(f"fps={fps!r} must be a positive number of frames per second (25 in the paper)")
-    if lengths is None:
-        lengths = np.array([len(Y)])
-    lengths = np.asarray(lengths)
-    if lengths.ndim != 1 or len(lengths) == 0 or not np.issubdtype(lengths.dtype, np.integer) \
-            or (lengths < 1).any() or lengths.sum() != len(Y):
-        raise InputError(f"lengths must be positive integers summing to the {len(Y)} frames of Y, "
-                         f"got {np.asarray(lengths).tolist()}")
-    return Y, float(fps), lengths.astype(int)
-
-
 def _plain(settings: dict) -> dict:
     """``settings`` with numpy scalars turned into the Python values JSON can hold."""
     return {k: v.item() if isinstance(v, np.generic) else v for k, v in settings.items()}
@@ -98,7 +80,7 @@ def _junction_correction(junction: str, n: int, gap: np.ndarray, dv: np.ndarray)
     return (2 * u ** 3 - 3 * u ** 2 + 1)[:, None] * gap + (w * (v ** 3 - 2 * v ** 2 + v))[:, None] * dv
 
 
-class BehaviourModel:
+class BehaviourModel(RequiresFit):
     """Bettinger & Cootes' model of behaviour: sub-trajectory groups sequenced by a VLMM.
 
     ``fit`` segments the trajectory at the nodes where it passes its density modes, resamples
@@ -136,6 +118,8 @@ class BehaviourModel:
         quick small movements), without which generated pieces are smoother than the data (on
         the 20000-frame V3, 0.67 of its acceleration power above 5 Hz, and behind AR(2) in
         speed). False reproduces the paper's ``R`` = junction correction only.
+    junction : {"smooth", "early", "linear", "condition", "none"}, default "smooth"
+        How :meth:`sample`'s pieces meet (see :meth:`sample_pieces`).
 
     Attributes
     ----------
@@ -169,10 +153,13 @@ class BehaviourModel:
     D. Ron, Y. Singer and N. Tishby, "The power of amnesia", Machine Learning 25, 1996.
     """
 
+    _fit_call = "fit(Y, fps)"
+
     def __init__(self, n_groups: int | None = None, n_neighbours: int | None = None, every: int | None = None,
                  n_samples: int = 50, time_weight: float | None = None, group_components: int | float = 0.95,
                  max_depth: int = 4, p_min: float | None = None, epsilon: float | None = None,
-                 divergence: str = "matusita", gamma_min: float = 0.0, residual_process: bool = True):
+                 divergence: str = "matusita", gamma_min: float = 0.0, residual_process: bool = True,
+                 junction: str = "smooth"):
         self.n_groups = n_groups
         self.n_neighbours = n_neighbours
         self.every = every
@@ -185,12 +172,13 @@ class BehaviourModel:
         self.divergence = divergence
         self.gamma_min = gamma_min
         self.residual_process = residual_process
+        self.junction = junction
 
     def get_params(self) -> dict:
         """The constructor's settings, as a dict."""
         return {k: getattr(self, k) for k in (
             "n_groups", "n_neighbours", "every", "n_samples", "time_weight", "group_components",
-            "max_depth", "p_min", "epsilon", "divergence", "gamma_min", "residual_process")}
+            "max_depth", "p_min", "epsilon", "divergence", "gamma_min", "residual_process", "junction")}
 
     def fit(self, Y, fps: float, lengths=None) -> "BehaviourModel":
         """Learn the model from a trajectory.
@@ -215,7 +203,8 @@ class BehaviourModel:
             For NaN in ``Y``, no parameters, ``fps <= 0``, too few frames, or more groups than
             pieces.
         """
-        Y, fps, lengths = _check_input(Y, fps, lengths)
+        Y, fps = as_trajectory(Y), check_fps(fps)
+        lengths = sequence_lengths(lengths, len(Y))
         if self.n_groups is not None and int(self.n_groups) < 1:
             raise InputError(f"n_groups={self.n_groups} must be at least 1")
         K = 1 if self.n_groups is None else int(self.n_groups)
@@ -294,9 +283,17 @@ class BehaviourModel:
         points, timing = spread(Y), delta.std()
         return float(TIME_SCALE * points / timing) if points > 0 and timing > 0 else 1.0
 
-    def sample(self, n_frames: int, rng=None, junction: str = "smooth") -> tuple[np.ndarray, np.ndarray]:
-        """Generate a new trajectory: :meth:`sample_pieces` without the pieces' start frames."""
-        Y, labels, _ = self.sample_pieces(n_frames, rng, junction)
+    def sample(self, n_frames: int, rng=None) -> tuple[np.ndarray, np.ndarray]:
+        """Generate a new trajectory with the model's :attr:`junction`: :meth:`sample_pieces`
+        without the pieces' start frames.
+
+        Returns
+        -------
+        Y : (n_frames, n_params) ndarray
+        labels : (n_frames,) int ndarray
+            Group of the piece each frame belongs to (the generator's states).
+        """
+        Y, labels, _ = self.sample_pieces(n_frames, rng, self.junction)
         return Y, labels
 
     def sample_pieces(self, n_frames: int, rng=None, junction: str = "smooth") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -352,8 +349,7 @@ class BehaviourModel:
         ----------
         Bettinger & Cootes (2004), section 3.6; METHOD section 7.
         """
-        if not hasattr(self, "groups_"):
-            raise InputError("this BehaviourModel is not fitted yet: call fit(Y, fps) first")
+        check_fitted(self, "groups_", "fit(Y, fps)")
         if int(n_frames) != n_frames or n_frames < 0:
             raise InputError(f"n_frames={n_frames} must be a non-negative integer")
         if junction not in JUNCTIONS:

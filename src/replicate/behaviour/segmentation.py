@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .._checks import as_trajectory
 from ..errors import InputError
 from ..measures import spread
 
@@ -22,19 +23,6 @@ _TOL, _MAX_ITER, _MERGE_FRACTION = 1e-6, 200, 1.0    # defaults of mean_shift_mo
 
 # a query of `chunk` points for n neighbours of d values holds chunk * n * d numbers: ~32 MB
 _CHUNK_VALUES = 4_000_000
-
-
-def _check_trajectory(Y, name: str = "Y", min_frames: int = 1) -> np.ndarray:
-    Y = np.asarray(Y, dtype=float)
-    if Y.ndim != 2 or Y.shape[1] == 0:
-        raise InputError(f"{name} must be an (n_frames, n_params) array with n_params >= 1, "
-                         f"got shape {Y.shape}; pass one row of appearance parameters per frame")
-    if len(Y) < min_frames:
-        raise InputError(f"{name} has {len(Y)} frames; at least {min_frames} are needed; "
-                         "pass a longer trajectory")
-    if not np.isfinite(Y).all():
-        raise InputError(f"{name} contains NaN or infinity; drop or interpolate the bad frames first")
-    return Y
 
 
 def _scale(Y: np.ndarray) -> float:
@@ -92,7 +80,7 @@ def _peaks(tree: cKDTree, Y: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray
 
 def _modes_and_basins(Y, n_neighbours, every, tol, max_iter, merge_fraction):
     """The work of :func:`mean_shift_modes`, also returning each frame's basin."""
-    Y = _check_trajectory(Y)
+    Y = as_trajectory(Y)
     n, every = int(n_neighbours), int(every)
     if not 1 <= n <= len(Y):
         raise InputError(f"n_neighbours={n_neighbours} must lie in [1, {len(Y)}] (the number of frames)")
@@ -226,7 +214,7 @@ def find_nodes(Y, modes, radii, *, basin=None, min_run: int = 3,
     Paper section 3.3 ("the trajectory points nearest to each local maxima are the nodes"),
     read as one node per visit to a mode (METHOD section 3, open point).
     """
-    Y = _check_trajectory(Y)
+    Y = as_trajectory(Y)
     modes = np.asarray(modes, dtype=float)
     radii = np.asarray(radii, dtype=float)
     if modes.ndim != 2 or modes.shape[1] != Y.shape[1] or len(modes) == 0:
@@ -374,7 +362,7 @@ def segment(Y, n_neighbours: int | None = None, every: int | None = None, *,
     ----------
     Paper section 3.3.
     """
-    Y = _check_trajectory(Y, min_frames=max(int(min_gap), 1) + 1)
+    Y = as_trajectory(Y, min_frames=max(int(min_gap), 1) + 1)
     n = default_n_neighbours(len(Y)) if n_neighbours is None else int(n_neighbours)
     m = default_every(n) if every is None else int(every)
     modes, radii, basin = _modes_and_basins(Y, n, m, _TOL, _MAX_ITER, _MERGE_FRACTION)

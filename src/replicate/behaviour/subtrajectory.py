@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
-from .segmentation import _check_trajectory
+from .._checks import as_trajectory
 from ..errors import InputError
 
 __all__ = ["SubTrajectories", "resample_piece", "extract_subtrajectories", "piece_to_frames"]
@@ -56,7 +56,7 @@ def resample_piece(points, times, n_samples: int = 50) -> tuple[np.ndarray, np.n
     ----------
     Paper section 3.4.1; METHOD section 4.
     """
-    points = _check_trajectory(points, "points", min_frames=2)
+    points = as_trajectory(points, "points", min_frames=2)
     n_samples = _check_n_samples(n_samples)
     times = np.asarray(times, dtype=float)
     if times.shape != (len(points),) or not np.isfinite(times).all() or (np.diff(times) <= 0).any():
@@ -145,7 +145,7 @@ def extract_subtrajectories(Y, pieces, fps: float, n_samples: int = 50) -> SubTr
     ----------
     Paper section 3.4.1.
     """
-    Y = _check_trajectory(Y)
+    Y = as_trajectory(Y)
     n_samples = _check_n_samples(n_samples)
     pieces = np.asarray(pieces)
     if pieces.ndim != 2 or pieces.shape[1] != 2 or len(pieces) == 0 or pieces.dtype.kind not in "iu":
@@ -197,7 +197,7 @@ def piece_to_frames(s, delta, fps: float) -> np.ndarray:
     Paper section 3.4.1 ("re-sampled using cubic splines, and timing information δ");
     METHOD section 4.
     """
-    s = _check_trajectory(s, "s", min_frames=2)
+    s = as_trajectory(s, "s", min_frames=2)
     delta = np.asarray(delta, dtype=float)
     if delta.shape != (len(s),) or not np.isfinite(delta).all():
         raise InputError(f"delta must be {len(s)} finite timings, one per point of s")

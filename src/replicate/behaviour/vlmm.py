@@ -11,6 +11,7 @@ from collections import deque
 
 import numpy as np
 
+from .._checks import sequence_lengths
 from ..errors import InputError
 
 __all__ = ["VLMM"]
@@ -37,19 +38,13 @@ def _check_labels(labels, lengths, n_labels) -> tuple[np.ndarray, np.ndarray, in
     x = x.astype(np.int64)
     if x.min() < 0:
         raise InputError(f"labels: must be >= 0 (got {x.min()}); relabel groups as 0..K-1")
-    if lengths is None:
-        lengths = np.array([len(x)])
-    lengths = np.asarray(lengths)
-    if lengths.ndim != 1 or not np.issubdtype(lengths.dtype, np.integer) or np.any(lengths < 1) \
-            or lengths.sum() != len(x):
-        raise InputError(f"lengths: must be positive integers summing to len(labels)={len(x)}, "
-                         f"got {lengths.tolist()}")
+    lengths = sequence_lengths(lengths, len(x))
     top = int(x.max()) + 1
     if n_labels is None:
         n_labels = top
     elif int(n_labels) < top:
         raise InputError(f"n_labels={n_labels}: must be at least max(labels)+1={top}")
-    return x, lengths.astype(np.int64), int(n_labels)
+    return x, lengths, int(n_labels)
 
 
 class VLMM:
