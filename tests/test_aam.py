@@ -106,7 +106,7 @@ def test_synthesise_then_fit_recovers_known_parameters(clip):
         at_truth = np.mean(fitter.residual(grey, c_true, T)[0] ** 2)
         start = T.copy()
         start[:, 2] += rng.normal(0, 3, 2)                  # a few pixels off, and the mean face
-        fit = fitter.fit(grey, np.zeros(m.n_params), start)
+        fit = fitter.search(grey, np.zeros(m.n_params), start)
         assert np.all(np.diff(fit.history_error) < 0)          # accepted steps only lower it
         assert fit.error < 1.2 * at_truth
         np.testing.assert_allclose(fit.T, T, atol=0.3)
@@ -123,7 +123,7 @@ def test_fit_converges_from_displaced_starts(trained, clip, truth):
         enc = f.model.encode(grey, truth[i], prepared=True)
         T = enc["T"].copy()
         T[:, 2] += 0.07 * np.ptp(truth[i][:, 0]) * np.array([0.6, -0.8])
-        fit = f.fit(grey, np.zeros(f.model.n_params), T)
+        fit = f.search(grey, np.zeros(f.model.n_params), T)
         assert landmark_errors(fit.shape[None], truth[i][None])[0] < 0.02
 
 
@@ -133,8 +133,8 @@ def test_save_and_load_give_the_same_fit(trained, clip, truth, tmp_path):
     image = VideoReader(clip / "video.mp4").read([50])[0]
     grey = trained.model.prepare(image)
     enc = trained.model.encode(grey, truth[50], prepared=True)
-    a = trained.fit(grey, np.zeros(trained.model.n_params), enc["T"])
-    b = again.fit(again.model.prepare(image), np.zeros(again.model.n_params), enc["T"])
+    a = trained.search(grey, np.zeros(trained.model.n_params), enc["T"])
+    b = again.search(again.model.prepare(image), np.zeros(again.model.n_params), enc["T"])
     np.testing.assert_allclose(a.c, b.c, atol=1e-9)
     np.testing.assert_allclose(a.shape, b.shape, atol=1e-9)
     trained.model.save(tmp_path / "model")
@@ -162,7 +162,7 @@ def test_global_search_recovers_a_lost_face(trained, clip, truth):
     enc = trained.model.encode(grey, truth[120], prepared=True)
     T = enc["T"].copy()
     T[:, 2] += 0.28 * np.ptp(truth[120][:, 0]) * np.array([1.0, 0.0])   # far outside the basin
-    lost = trained.fit(grey, np.zeros(trained.model.n_params), T)
+    lost = trained.search(grey, np.zeros(trained.model.n_params), T)
     assert lost.error > tracker.threshold
     found = tracker.global_search(grey, np.zeros(trained.model.n_params), T)
     assert found.error < tracker.threshold

@@ -1,6 +1,4 @@
-"""Tests for replicate.figures: frame strips, landmark overlays, picked frames, video tags."""
-
-import os
+"""Tests for replicate.figures: frame strips and landmark overlays."""
 
 import matplotlib
 
@@ -11,7 +9,6 @@ import numpy as np
 import pytest
 
 from replicate import figures
-from replicate.video import VideoReader, write_video
 
 
 def _frames(n, h=24, w=32):
@@ -20,15 +17,6 @@ def _frames(n, h=24, w=32):
     for i in range(n):
         out[i, ..., 0] = (i * 2) % 256
     return out
-
-
-@pytest.fixture(scope="module")
-def video(tmp_path_factory):
-    """A 25 fps H.264 video of 120 frames (4.8 s) in which frame i is uniformly grey level 2i."""
-    path = tmp_path_factory.mktemp("vid") / "v.mp4"
-    frames = np.repeat(_frames(120, 48, 64)[..., :1], 3, axis=-1)
-    write_video(path, frames, fps=25)
-    return path
 
 
 def test_frame_strip_axes_and_labels():
@@ -87,61 +75,3 @@ def test_draw_landmarks_skips_nan_and_checks_shape():
     assert not out.any()
     with pytest.raises(ValueError, match=r"\(n_points, 2\)"):
         figures.draw_landmarks(frame, np.zeros((68, 3)))
-
-
-def test_frames_every_indices(video):
-    reader = VideoReader(video)
-    assert reader.fps == pytest.approx(25)
-    idx, frames = figures.frames_every(reader, seconds=1.0)
-    assert idx.tolist() == [0, 25, 50, 75, 100]                  # 120 frames = 4.8 s
-    assert frames.shape == (5, 48, 64, 3)
-    # They are the frames at those indices: each is nearest to that frame of a full decode.
-    every = np.stack(list(reader)).astype(float)
-    nearest = [int(np.argmin(np.abs(every - f).mean(axis=(1, 2, 3)))) for f in frames]
-    assert nearest == idx.tolist()
-    idx, _ = figures.frames_every(video, seconds=0.5, max_frames=3)
-    assert idx.tolist() == [0, 12, 25]                           # round(12.5) is 12 (to even)
-    idx, _ = figures.frames_every(video, seconds=4.0)
-    assert idx.tolist() == [0, 100]
-    with pytest.raises(ValueError, match="positive"):
-        figures.frames_every(reader, seconds=0)
-
-
-def test_video_html_contains_src():
-    h = figures.video_html("../_static/videos/dia log.mp4", width=320, caption="a <b> c")
-    s = h.data
-    assert '<video controls loop muted playsinline' in s
-    assert 'src="../_static/videos/dia log.mp4"' in s
-    assert 'width="320"' in s
-    assert "a &lt;b&gt; c" in s
-
-
-def test_publish_video_copies_and_returns_relative_url(tmp_path, video):
-    book = tmp_path / "book"
-    page = book / "chapter"
-    page.mkdir(parents=True)
-    url = figures.publish_video(video, book / "_static", name="x.mp4", page_dir=page)
-    assert url == "../_static/videos/x.mp4"
-    copied = page / url
-    assert copied.is_file() and copied.read_bytes() == video.read_bytes()
-    assert os.stat(copied).st_mode & 0o044                       # readable by a web server
-    assert figures.publish_video(video, book / "_static", name="x.mp4", page_dir=page) == url
-    with pytest.raises(FileNotFoundError):
-        figures.publish_video(tmp_path / "missing.mp4", book / "_static")
-
-
-def test_frames_every_indices_edges():
-    assert figures.frames_every_indices(20000, 25, 4.0).size == 200      # the paper's 800 s video
-    assert figures.frames_every_indices(101, 25, 4.0).tolist() == [0, 100]
-    assert figures.frames_every_indices(100, 25, 4.0).tolist() == [0]
-    assert figures.frames_every_indices(0, 25, 4.0).tolist() == []
-    assert figures.frames_every_indices(10, 30, 0.1).tolist() == [0, 3, 6, 9]
-    with pytest.raises(ValueError):
-        figures.frames_every_indices(10, 0, 1.0)
-
-
-def test_markdown_table():
-    t = figures.markdown_table([["a|b", 1], ["c", 2.5]], ["name", "x"])
-    assert t.splitlines() == ["| name | x |", "|---|---|", "| a\\|b | 1 |", "| c | 2.5 |"]
-    with pytest.raises(ValueError, match="row 0 has 1 cells for 2 columns"):
-        figures.markdown_table([["a"]], ["name", "x"])

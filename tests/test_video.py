@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from replicate.errors import InputError
-from replicate.video import VideoReader, VideoWriter, concat_videos, video_info, write_video
+from replicate.video import (VideoReader, VideoWriter, concat_videos, frames_every, frames_every_indices, video_info,
+                             write_video)
 
 
 def frames(n, start=0, size=(64, 48)):
@@ -58,3 +59,31 @@ def test_bad_input(tmp_path):
         out.write(frames(1)[0])
     with pytest.raises(InputError, match="past the end"):
         VideoReader(tmp_path / "w.mp4").read([0, 5])
+
+
+def test_frames_every_indices(video):
+    reader = VideoReader(video)
+    assert reader.fps == pytest.approx(25)
+    idx, frames = frames_every(reader, seconds=1.0)
+    assert idx.tolist() == [0, 25, 50, 75, 100]                  # 120 frames = 4.8 s
+    assert frames.shape == (5, 48, 64, 3)
+    # They are the frames at those indices: each is nearest to that frame of a full decode.
+    every = np.stack(list(reader)).astype(float)
+    nearest = [int(np.argmin(np.abs(every - f).mean(axis=(1, 2, 3)))) for f in frames]
+    assert nearest == idx.tolist()
+    idx, _ = frames_every(video, seconds=0.5, max_frames=3)
+    assert idx.tolist() == [0, 12, 25]                           # round(12.5) is 12 (to even)
+    idx, _ = frames_every(video, seconds=4.0)
+    assert idx.tolist() == [0, 100]
+    with pytest.raises(ValueError, match="positive"):
+        frames_every(reader, seconds=0)
+
+
+def test_frames_every_indices_edges():
+    assert frames_every_indices(20000, 25, 4.0).size == 200      # the paper's 800 s video
+    assert frames_every_indices(101, 25, 4.0).tolist() == [0, 100]
+    assert frames_every_indices(100, 25, 4.0).tolist() == [0]
+    assert frames_every_indices(0, 25, 4.0).tolist() == []
+    assert frames_every_indices(10, 30, 0.1).tolist() == [0, 3, 6, 9]
+    with pytest.raises(ValueError):
+        frames_every_indices(10, 0, 1.0)

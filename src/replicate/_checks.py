@@ -86,14 +86,19 @@ def check_fitted(estimator, attribute: str, method: str = "fit") -> None:
 
 
 class RequiresFit:
-    """Mixin for estimators: reading a fitted attribute (a name ending in one ``_``, set by fitting)
-    before it is set raises :class:`NotFittedError`, naming the class's ``_fit_call`` to make first."""
+    """Mixin for estimators: reading a fitted attribute (a name ending in one ``_``, or one of the
+    class's ``_fitted_private`` names) before fitting set it raises :class:`NotFittedError`,
+    naming the class's ``_fit_call`` to make first."""
 
     _fit_call = "fit"
+    _fitted_private: tuple[str, ...] = ()
 
     def __getattr__(self, name: str):
-        # only reached when the normal lookup fails
-        if name.endswith("_") and not name.endswith("__"):
+        # only reached when the normal lookup fails, or when a property raised AttributeError:
+        # then raise that property's own error again (a NotFittedError, from what it read)
+        if isinstance(getattr(type(self), name, None), property):
+            return object.__getattribute__(self, name)
+        if (name.endswith("_") and not name.endswith("__")) or name in type(self)._fitted_private:
             raise NotFittedError(f"this {type(self).__name__} is not fitted yet (it has no {name}): "
                                  f"call {self._fit_call} first")
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._checks import RequiresFit
 from .errors import InputError
 
 __all__ = ["PCA"]
 
 
-class PCA:
+class PCA(RequiresFit):
     """Principal component analysis by SVD of the centred data.
 
     Parameters
@@ -33,6 +34,8 @@ class PCA:
     ``fit`` never modifies its input. Modes have a deterministic sign: the largest-magnitude
     entry of each is positive.
     """
+
+    _fit_call = "fit(X)"
 
     def __init__(self, n_components: int | float | None = None):
         self.n_components = n_components

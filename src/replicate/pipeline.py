@@ -6,7 +6,7 @@ call these functions. Trajectories are ``(n_frames, n_params)`` arrays of appear
 
 References
 ----------
-Bettinger & Cootes, FG 2004, Figure 1, §3–§5; METHOD.md.
+Bettinger & Cootes, FG 2004, Figure 1, §3–§5; the book's method chapter (book/method.md).
 """
 
 from __future__ import annotations
@@ -47,7 +47,8 @@ def track_video(video, annotations, progress: bool = False, index_base: int = 0)
     """Build an AAM from a video's annotated frames and track every frame.
 
     Tracking starts at the first annotated frame (frame 0 in the paper) and runs to the end; if
-    that is not frame 0, the frames before it are tracked backwards from it.
+    that is not frame 0, the frames before it are tracked backwards from it
+    (:meth:`replicate.aam.AAMTracker.track_from`).
 
     Parameters
     ----------
@@ -65,17 +66,9 @@ def track_video(video, annotations, progress: bool = False, index_base: int = 0)
         ``result.c`` is the trajectory ``Y``, one row per frame of the video.
     fps : float
     """
-    import itertools
-
     fitter, frames, shapes = build_from_annotations(video, annotations, index_base=index_base, progress=progress)
     reader = VideoReader(video)
-    tracker = AAMTracker(fitter)
-    start = int(frames[0])
-    result = tracker.track(itertools.islice(reader, start, None), shapes[0], n_frames=len(reader) - start,
-                           progress=progress)
-    if start > 0:
-        before = tracker.track(reader.read(range(start - 1, -1, -1)), result.shapes[0], progress=False)
-        result = TrackResult.concatenate([before.reversed(), result])
+    result = AAMTracker(fitter).track_from(reader, int(frames[0]), shapes[0], progress=progress)
     # containers may overstate the count by a frame or two (variable frame rate); a truncated
     # file loses far more
     if len(result.c) < len(reader) - max(2, len(reader) // 100):

@@ -77,7 +77,7 @@ def generalised_procrustes(shapes: np.ndarray, tol: float = 1e-10, max_iter: int
 
     References
     ----------
-    Cootes, Edwards & Taylor, "Active appearance models" (ECCV 1998); METHOD.md §2.
+    Cootes, Edwards & Taylor, "Active appearance models" (ECCV 1998); book/method.md, "The appearance model".
     """
     shapes = np.asarray(shapes, float)
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ._checks import RequiresFit
 from .errors import InputError
 from .procrustes import similarity_params
 
@@ -64,7 +65,7 @@ def background_plate(frames, shapes: np.ndarray) -> np.ndarray:
     return cv2.inpaint(median, mask, max(3, grow // 2), cv2.INPAINT_TELEA)
 
 
-class PoseCoordinates:
+class PoseCoordinates(RequiresFit):
     """The head's pose as trajectory dimensions, and back.
 
     Each similarity becomes ``(log scale, rotation, tx, ty)`` relative to the training mean,
@@ -82,6 +83,8 @@ class PoseCoordinates:
     unit_ : float
         The training poses' mean scale, the unit of the translations.
     """
+
+    _fit_call = "fit(T, Y)"
 
     def fit(self, T: np.ndarray, Y: np.ndarray) -> "PoseCoordinates":
         """Fit to tracked similarities ``T`` ``(n, 2, 3)`` and the appearance trajectory ``Y`` ``(n, d)``."""

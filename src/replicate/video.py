@@ -17,7 +17,8 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["VideoReader", "VideoWriter", "write_video", "concat_videos", "video_info"]
+__all__ = ["VideoReader", "VideoWriter", "write_video", "concat_videos", "video_info", "frames_every",
+           "frames_every_indices"]
 
 
 class VideoReader:
@@ -269,3 +270,65 @@ def concat_videos(parts, path) -> None:
     finally:
         os.unlink(listing)
         tmp.unlink(missing_ok=True)
+
+
+def frames_every_indices(n_frames: int, fps: float, seconds: float = 4.0) -> np.ndarray:
+    """The indices of one frame every ``seconds`` seconds: ``round(k * seconds * fps)``, k = 0, 1, ...
+
+    Parameters
+    ----------
+    n_frames : int
+        Number of frames of the video.
+    fps : float
+        Its frame rate.
+    seconds : float
+        Time between picked frames; must be positive.
+
+    Returns
+    -------
+    (n,) int ndarray
+        Ascending indices in ``[0, n_frames)``; frame 0 first (empty if ``n_frames`` is 0).
+    """
+    if not seconds > 0 or not fps > 0:
+        raise InputError(f"seconds={seconds!r}, fps={fps!r}: the time between frames and the frame "
+                         "rate must be positive")
+    step = seconds * fps
+    indices = np.round(np.arange(int(np.ceil(n_frames / step)) + 1) * step).astype(int)
+    return indices[indices < n_frames]
+
+
+def frames_every(reader_or_path, seconds: float = 4.0, max_frames: int | None = None):
+    """Pick one frame every ``seconds`` seconds of a video.
+
+    Frame ``round(k * seconds * fps)`` is taken for ``k = 0, 1, ...`` while it lies inside the
+    video, so the first frame is always frame 0 (see :func:`frames_every_indices`). Only frames up
+    to the last one picked are decoded.
+
+    Parameters
+    ----------
+    reader_or_path : VideoReader or str or Path
+        The video, or an open :class:`replicate.video.VideoReader`.
+    seconds : float
+        Time between picked frames; must be positive.
+    max_frames : int, optional
+        Keep at most this many frames (the first ones). ``None`` keeps all.
+
+    Returns
+    -------
+    indices : (n,) int ndarray
+        The frame indices, ascending.
+    frames : (n, height, width, 3) uint8 ndarray
+        The frames, BGR.
+
+    Raises
+    ------
+    ValueError
+        If ``seconds`` or ``max_frames`` is not positive.
+    """
+    if max_frames is not None and max_frames < 1:
+        raise InputError(f"max_frames={max_frames!r}: must be at least 1, or None for all frames")
+    reader = reader_or_path if isinstance(reader_or_path, VideoReader) else VideoReader(reader_or_path)
+    indices = frames_every_indices(len(reader), reader.fps, seconds)
+    if max_frames is not None:
+        indices = indices[:max_frames]
+    return indices, reader.read(indices)

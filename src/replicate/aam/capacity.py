@@ -143,7 +143,7 @@ def _evaluate(settings: dict, train, heldout) -> dict:
     pick = np.unique(np.linspace(0, len(images) - 1, min(TRAIN_FRAMES, len(images))).round().astype(int))
     fitter = AAMFitter(model).train([images[i] for i in pick], shapes[pick])
     h_images, h_shapes = heldout
-    fitted = [fitter.fit(model.prepare(image), np.zeros(model.n_params), T0).shape
+    fitted = [fitter.search(model.prepare(image), np.zeros(model.n_params), T0).shape
               for image, T0 in zip(h_images, _displaced_starts(model, h_shapes))]
     err = landmark_errors(np.stack(fitted), h_shapes)
     return {**settings, "shape_modes": model.shape_pca_.n_components_, "n_params": model.n_params,

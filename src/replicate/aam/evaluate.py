@@ -136,7 +136,7 @@ def convergence_basin(fitter: AAMFitter, images, shapes, translations=(0, .05, .
                     M = k * np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
                     about = np.c_[M, centre - M @ centre]      # about the face centre
                     T = compose_similarity(about, T)
-                fit = fitter.fit(g, zero, T)
+                fit = fitter.search(g, zero, T)
                 ok += landmark_errors(fit.shape[None], s[None])[0] < success
             rates.append(ok / len(prepared))
         out[axis] = (np.asarray(values, float), np.array(rates))

@@ -11,7 +11,7 @@ the first that lowers the error.
 References
 ----------
 Cootes, Edwards & Taylor, "Active appearance models", ECCV 1998 (and IEEE PAMI 2001);
-METHOD.md §2.
+book/method.md, "The appearance model".
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 
+from .._checks import RequiresFit, check_fitted
 from ..io import read_model, save_model
 from ..procrustes import compose_similarity, invert_similarity
 from .model import AAM
@@ -73,7 +73,7 @@ class FitResult:
     history_T: np.ndarray = field(repr=False)
 
 
-class AAMFitter:
+class AAMFitter(RequiresFit):
     """Cootes' AAM search for one model.
 
     Parameters
@@ -105,6 +105,8 @@ class AAMFitter:
     #: Misplacement, as a fraction of the face width, that counts as a failed fit.
     FAIL_SHIFT = 0.05
 
+    _fit_call = "train(images, shapes)"
+
     def __init__(self, model: AAM, max_iterations: int = 30, tol: float = 1e-4, clamp: float = 3.0):
         self.model = model
         self.max_iterations = max_iterations
@@ -119,18 +121,6 @@ class AAMFitter:
         return g - m.texture(c), gain, offset
 
     # --- learning the update ---------------------------------------------------------------------
-    def _residuals(self, grey: np.ndarray, cs: np.ndarray, Ts: np.ndarray) -> np.ndarray:
-        """Residuals ``(n, n_samples)`` of many parameter sets at once (one remap call)."""
-        m = self.model
-        local = m._pos0 + np.tensordot(cs, m._posA, axes=1)                   # (n, n_samples, 2)
-        x, y = local[..., 0], local[..., 1]
-        map_x = (Ts[:, 0, 0, None] * x + Ts[:, 0, 1, None] * y + Ts[:, 0, 2, None]).astype(np.float32)
-        map_y = (Ts[:, 1, 0, None] * x + Ts[:, 1, 1, None] * y + Ts[:, 1, 2, None]).astype(np.float32)
-        g = cv2.remap(grey, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        g = g.astype(np.float64)
-        g = (g - g.mean(axis=1, keepdims=True)) / np.maximum(g.std(axis=1, keepdims=True), 1e-6)
-        return g - m.texture(cs)
-
     def train(self, images, shapes) -> "AAMFitter":
         """Estimate the update matrix from the annotated training frames.
 
@@ -170,7 +160,7 @@ class AAMFitter:
             width = np.ptp(np.asarray(pts)[:, 0])
             for row, shift in enumerate(((1, 0), (-1, 0), (0, 1), (0, -1)), start=len(steps) + 1):
                 Ts[row, :, 2] += np.multiply(shift, self.FAIL_SHIFT * width)   # a failed fit
-            r = self._residuals(grey, cs, Ts)
+            r = self.model.residuals(grey, cs, Ts)
             errors.append(float(np.mean(r[0] ** 2)))
             displaced += list(np.mean(r[len(steps) + 1:] ** 2, axis=1))
             # least-squares slope of the residual against each parameter's displacement
@@ -191,7 +181,7 @@ class AAMFitter:
         T_new = compose_similarity(T, invert_similarity(_similarity_step(k * delta[n_c:])))
         return c_new, T_new
 
-    def fit(self, grey: np.ndarray, c0: np.ndarray, T0: np.ndarray, max_iterations: int | None = None) -> FitResult:
+    def search(self, grey: np.ndarray, c0: np.ndarray, T0: np.ndarray, max_iterations: int | None = None) -> FitResult:
         """Search from ``(c0, T0)``.
 
         Parameters
@@ -209,6 +199,7 @@ class AAMFitter:
         -------
         FitResult
         """
+        check_fitted(self, "update_", "train(images, shapes)")
         iters = self.max_iterations if max_iterations is None else max_iterations
         c, T = np.asarray(c0, float), np.asarray(T0, float)
         r, gain, offset = self.residual(grey, c, T)

@@ -8,7 +8,7 @@ places a model-frame shape in an image.
 References
 ----------
 Cootes, Edwards & Taylor, "Active appearance models", ECCV 1998; Bettinger & Cootes, FG 2004,
-§3.1 and equation (1); METHOD.md §2.
+§3.1 and equation (1); book/method.md, "The appearance model".
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .._checks import RequiresFit
 from ..errors import InputError
 from ..io import read_model, save_model
 from ..mesh import signed_areas, triangulate, warp_mesh
@@ -59,7 +60,7 @@ def _validate(images, shapes, names):
     return shapes, names
 
 
-class AAM:
+class AAM(RequiresFit):
     """A combined shape and texture appearance model.
 
     Parameters
@@ -92,6 +93,9 @@ class AAM:
         Set by :func:`replicate.aam.build_from_annotations`: how the capacity was chosen, with
         the validation curve (:class:`replicate.aam.capacity.CapacityResult`).
     """
+
+    _fit_call = "fit(images, shapes)"
+    _fitted_private = ("_shape0", "_shapeA", "_tex0", "_texA", "_pos0", "_posA")
 
     def __init__(self, shape_variance: float = 0.98, texture_variance: float = 0.98,
                  combined_variance: float = 0.98, n_pixels: int = 3000, smoothing: float = 1.0):
@@ -200,6 +204,33 @@ class AAM:
         """Image positions ``(n_samples, 2)`` of the texture samples for parameters ``c`` placed by ``T``."""
         local = self._pos0 + np.tensordot(c, self._posA, axes=1)
         return local @ T[:, :2].T + T[:, 2]
+
+    def residuals(self, grey: np.ndarray, cs: np.ndarray, Ts: np.ndarray) -> np.ndarray:
+        """Normalised image textures minus the model's textures, for many parameter sets at once.
+
+        Parameters
+        ----------
+        grey : (height, width) float32 ndarray
+            The frame as :meth:`prepare` returns it.
+        cs : (n, n_params) ndarray
+            Appearance parameters.
+        Ts : (n, 2, 3) ndarray
+            Similarities placing each in the image.
+
+        Returns
+        -------
+        (n, n_samples) ndarray
+            Each row the texture sampled at ``(cs[i], Ts[i])`` (one remap call for all), normalised
+            to zero mean and unit variance, minus :meth:`texture` of ``cs[i]``.
+        """
+        local = self._pos0 + np.tensordot(cs, self._posA, axes=1)               # (n, n_samples, 2)
+        x, y = local[..., 0], local[..., 1]
+        map_x = (Ts[:, 0, 0, None] * x + Ts[:, 0, 1, None] * y + Ts[:, 0, 2, None]).astype(np.float32)
+        map_y = (Ts[:, 1, 0, None] * x + Ts[:, 1, 1, None] * y + Ts[:, 1, 2, None]).astype(np.float32)
+        g = cv2.remap(grey, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        g = g.astype(np.float64)
+        g = (g - g.mean(axis=1, keepdims=True)) / np.maximum(g.std(axis=1, keepdims=True), 1e-6)
+        return g - self.texture(cs)
 
     def model_shape(self, c: np.ndarray) -> np.ndarray:
         """Model-frame shape(s) of appearance parameters ``c`` ``(..., n_params)``: ``(..., n_points, 2)``."""

@@ -8,11 +8,13 @@ rotation and keeps the best.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Iterable
 
 import numpy as np
 
+from .._checks import check_fitted
 from ..procrustes import compose_similarity, similarity_params
 from .fitter import AAMFitter, FitResult
 from ..errors import InputError
@@ -97,6 +99,7 @@ class AAMTracker:
     def __init__(self, fitter: AAMFitter, threshold: float | None = None,
                  shifts=(-0.3, -0.15, 0.0, 0.15, 0.3), scales=(0.9, 1.0, 1.1), rotations=(-12.0, 0.0, 12.0),
                  coarse_iterations: int = 3, detector: bool = True):
+        check_fitted(fitter, "update_", "train(images, shapes)")
         self.fitter = fitter
         self.threshold = threshold if threshold is not None else float(np.sqrt(
             np.percentile(fitter.training_errors_, 95) * np.median(fitter.displaced_errors_)))
@@ -149,9 +152,9 @@ class AAMTracker:
         few iterations from each, then full searches from the ``keep`` best."""
         f = self.fitter
         starts = self._starts(T) + (self._detected_starts(grey) if self.detector else [])
-        coarse = sorted((f.fit(grey, c, T0, self.coarse_iterations) for T0 in starts),
+        coarse = sorted((f.search(grey, c, T0, self.coarse_iterations) for T0 in starts),
                         key=lambda r: r.error)
-        return min((f.fit(grey, r.c, r.T) for r in coarse[:keep]), key=lambda r: r.error)
+        return min((f.search(grey, r.c, r.T) for r in coarse[:keep]), key=lambda r: r.error)
 
     def track(self, frames: Iterable[np.ndarray], first_shape: np.ndarray, n_frames: int | None = None,
               progress: bool = True) -> TrackResult:
@@ -185,6 +188,35 @@ class AAMTracker:
             raise InputError("the video has no frames to track")
         return TrackResult(**{k: np.array(v) for k, v in out.items()})
 
+    def track_from(self, reader, start: int, start_shape: np.ndarray, progress: bool = True) -> TrackResult:
+        """Track every frame of a video from an annotated frame that need not be its first.
+
+        Frames ``start`` to the end are tracked forwards from ``start_shape``; the frames before
+        ``start``, if any, backwards from the first tracked frame's fit, and put back in order.
+
+        Parameters
+        ----------
+        reader : VideoReader
+            The video (its length, and random access for the frames before ``start``).
+        start : int
+            The annotated frame tracking starts from.
+        start_shape : (n_points, 2) ndarray
+            Its landmarks, (x, y) pixels.
+        progress : bool
+            Show a progress bar (for the forward pass).
+
+        Returns
+        -------
+        TrackResult
+            One row per frame of the video, frame 0 first.
+        """
+        result = self.track(itertools.islice(reader, start, None), start_shape, n_frames=len(reader) - start,
+                            progress=progress)
+        if start > 0:
+            before = self.track(reader.read(range(start - 1, -1, -1)), result.shapes[0], progress=False)
+            result = TrackResult.concatenate([before.reversed(), result])
+        return result
+
     def _track_frame(self, i: int, frame: np.ndarray, first_shape: np.ndarray, c, T, out: dict):
         """Fit frame ``i`` from the previous result ``(c, T)`` (frame 0 from ``first_shape``),
         searching globally when the fit fails; append to ``out`` and return the new ``(c, T)``."""
@@ -193,7 +225,7 @@ class AAMTracker:
         if i == 0:
             enc = model.encode(grey, first_shape, prepared=True)
             c, T = enc["c"], enc["T"]
-        result = f.fit(grey, c, T)
+        result = f.search(grey, c, T)
         searched = result.error > self.threshold
         if searched:
             best = self.global_search(grey, c, T)

@@ -1,8 +1,8 @@
-"""The behaviour model: segmentation, sub-trajectories, grouping, group models (paper section 3)."""
+"""The behaviour model: segmentation, sub-trajectories, their clustering into groups, group models (paper section 3)."""
 
 from .segmentation import Segmentation, find_nodes, mean_shift_modes, segment
 from .subtrajectory import SubTrajectories, extract_subtrajectories, piece_to_frames, resample_piece
-from .grouping import GroupingResult, group_subtrajectories
+from .clustering import GroupingResult, group_subtrajectories
 from .groups import GroupModel, split_vector
 from .vlmm import VLMM
 from .model import BehaviourModel

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..pca import PCA
-from .._checks import as_matrix
+from .._checks import RequiresFit, as_matrix
 from ..errors import InputError
 
 __all__ = ["GroupModel", "split_vector"]
 
 
-class GroupModel:
+class GroupModel(RequiresFit):
     """PCA of a group's ``[s; δ]`` vectors, with a Gaussian over the PCA parameters.
 
     A member is approximated as ``mean + Q b`` (equation 2 without its residual ``R``), and ``b``
@@ -49,6 +49,8 @@ class GroupModel:
     ----------
     Paper section 3.4.1, equation (2).
     """
+
+    _fit_call = "fit(X)"
 
     def __init__(self, n_components: int | float | None = 0.95):
         self.n_components = n_components

@@ -13,7 +13,7 @@ from ..errors import InputError
 from ..io import read_model, save_model
 from ..measures import spread
 from .groups import GroupModel, split_vector
-from .grouping import GroupingResult, group_subtrajectories
+from .clustering import GroupingResult, group_subtrajectories
 from .segmentation import Segmentation, segment
 from .subtrajectory import extract_subtrajectories, piece_to_frames
 from .vlmm import VLMM
@@ -347,7 +347,7 @@ class BehaviourModel(RequiresFit):
 
         References
         ----------
-        Bettinger & Cootes (2004), section 3.6; METHOD section 7.
+        Bettinger & Cootes (2004), section 3.6; the book's method chapter (book/method.md), "Generation".
         """
         check_fitted(self, "groups_", "fit(Y, fps)")
         if int(n_frames) != n_frames or n_frames < 0:

@@ -212,7 +212,7 @@ def find_nodes(Y, modes, radii, *, basin=None, min_run: int = 3,
     References
     ----------
     Paper section 3.3 ("the trajectory points nearest to each local maxima are the nodes"),
-    read as one node per visit to a mode (METHOD section 3, open point).
+    read as one node per visit to a mode (an open point of the paper; book/method.md, "Cutting the trajectory").
     """
     Y = as_trajectory(Y)
     modes = np.asarray(modes, dtype=float)

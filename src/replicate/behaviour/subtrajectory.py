@@ -54,7 +54,7 @@ def resample_piece(points, times, n_samples: int = 50) -> tuple[np.ndarray, np.n
 
     References
     ----------
-    Paper section 3.4.1; METHOD section 4.
+    Paper section 3.4.1; book/method.md, "Sub-trajectories and their groups".
     """
     points = as_trajectory(points, "points", min_frames=2)
     n_samples = _check_n_samples(n_samples)
@@ -195,7 +195,7 @@ def piece_to_frames(s, delta, fps: float) -> np.ndarray:
     References
     ----------
     Paper section 3.4.1 ("re-sampled using cubic splines, and timing information δ");
-    METHOD section 4.
+    book/method.md, "Sub-trajectories and their groups".
     """
     s = as_trajectory(s, "s", min_frames=2)
     delta = np.asarray(delta, dtype=float)

@@ -11,7 +11,7 @@ from collections import deque
 
 import numpy as np
 
-from .._checks import sequence_lengths
+from .._checks import RequiresFit, sequence_lengths
 from ..errors import InputError
 
 __all__ = ["VLMM"]
@@ -47,7 +47,7 @@ def _check_labels(labels, lengths, n_labels) -> tuple[np.ndarray, np.ndarray, in
     return x, lengths, int(n_labels)
 
 
-class VLMM:
+class VLMM(RequiresFit):
     """Variable length Markov model: a probabilistic suffix tree over integer labels.
 
     Parameters
@@ -118,6 +118,9 @@ class VLMM:
     D. Ron, Y. Singer and N. Tishby, "The power of amnesia: learning probabilistic automata with
     variable memory length", Machine Learning 25, 1996.
     """
+
+    _fit_call = "fit(labels)"
+    _fitted_private = ("_depth", "_predict", "_cum")
 
     def __init__(self, max_depth: int = 4, p_min: float = 0.01, epsilon: float = 0.01,
                  divergence: str = "matusita", gamma_min: float = 0.0, unseen: float = 1e-3,

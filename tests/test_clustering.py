@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from replicate.behaviour.grouping import GroupingResult, group_subtrajectories
+from replicate.behaviour.clustering import GroupingResult, group_subtrajectories
 
 
 def total_variance(U):

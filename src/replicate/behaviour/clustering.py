@@ -1,4 +1,4 @@
-"""Agglomerative grouping of sub-trajectories by the variance of each candidate union."""
+"""The clustering of sub-trajectories: agglomerative, by the variance of each candidate union."""
 
 from __future__ import annotations
 
@@ -120,7 +120,7 @@ def group_subtrajectories(X, n_groups: int | None = None, *,
 
     References
     ----------
-    Paper section 3.4.2; METHOD section 5.
+    Paper section 3.4.2; book/method.md, "Sub-trajectories and their groups".
     """
     X = as_matrix(X, "X", "n_subtrajectories", "n_features", unit="sub-trajectories")
     P = len(X)
