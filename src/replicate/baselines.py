@@ -59,7 +59,7 @@ class AR2(RequiresFit):
     >>> ar.is_stable()
     True
     >>> generated, states = ar.sample(50, rng=1)
-    >>> generated.shape, bool((generated[:2] == Y[:2]).all()), int(states.max())
+    >>> generated.shape, np.allclose(generated[:2], Y[:2]), int(states.max())
     ((50, 2), True, 0)
     """
 

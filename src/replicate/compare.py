@@ -292,6 +292,19 @@ def compare(reference, generated, pairs: str = "upper", lengths=None,
     References
     ----------
     Bettinger & Cootes (FG 2004), sections 5.1 and 5.2, Table 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from replicate.compare import compare
+    >>> rng = np.random.default_rng(0)
+    >>> walk = np.cumsum(rng.standard_normal((1000, 3)), axis=0)
+    >>> scores = compare(walk[:500], walk[500:])
+    >>> sorted(scores), scores["position"].per_pair.shape             # the 3 pairs of 3 dimensions
+    (['position', 'speed'], (3,))
+    >>> same = compare(walk, walk)
+    >>> round(same["position"].mu, 9), round(same["speed"].mu, 9)      # identical histograms
+    (1.0, 1.0)
     """
     R = as_trajectory(reference, "reference", min_frames=2)
     G = as_trajectory(generated, "generated", min_frames=2)

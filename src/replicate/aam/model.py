@@ -92,6 +92,27 @@ class AAM(RequiresFit):
     capacity_ : dict
         Set by :func:`replicate.aam.build_from_annotations`: how the capacity was chosen, with
         the validation curve (:class:`replicate.aam.capacity.CapacityResult`).
+
+    Examples
+    --------
+    Eight grey frames of a blob outlined by 8 points; a real face has 68 (the iBUG points).
+
+    >>> import cv2
+    >>> import numpy as np
+    >>> from replicate.aam import AAM
+    >>> rng = np.random.default_rng(0)
+    >>> angles = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    >>> shapes = np.array([np.c_[40 + (18 + 3 * rng.random(8)) * np.cos(angles),
+    ...                          30 + (18 + 3 * rng.random(8)) * np.sin(angles)] for _ in range(8)])
+    >>> shade = 0.5 + np.arange(80) / 160                        # a left-to-right gradient
+    >>> images = [(cv2.fillPoly(np.full((60, 80), 40, np.uint8), [s.round().astype(np.int32)], 255)
+    ...            * shade).astype(np.uint8) for s in shapes]
+    >>> model = AAM(n_pixels=400).fit(images, shapes)
+    >>> model.n_params, model.mean_shape_.shape
+    (7, (8, 2))
+    >>> coded = model.encode(images[0], shapes[0])               # parameters c and similarity T
+    >>> bool(np.abs(model.shape(coded["c"], coded["T"]) - shapes[0]).max() < 0.5)
+    True
     """
 
     _fit_call = "fit(images, shapes)"

@@ -94,6 +94,25 @@ class AAMTracker:
     detector : bool
         Also start from the faces that OpenCV's frontal-face cascade finds in the frame, so that
         a face lost far from its last position (beyond the shifts) can be found again.
+
+    Examples
+    --------
+    A star of 8 points, a little deformed in every frame, drifting right; the model is built
+    from every other frame.
+
+    >>> import cv2
+    >>> import numpy as np
+    >>> from replicate.aam import AAM, AAMFitter, AAMTracker
+    >>> rng = np.random.default_rng(1)
+    >>> star = np.array([[0, -12], [4, -4], [12, 0], [4, 4], [0, 12], [-4, 4], [-12, 0], [-4, -4]], float)
+    >>> path = np.c_[30 + np.arange(10), 30 + 2 * np.sin(np.arange(10) / 3)]
+    >>> shapes = np.array([star * (1 + 0.1 * rng.standard_normal((8, 1))) + p for p in path])
+    >>> frames = [cv2.GaussianBlur(cv2.fillPoly(np.full((60, 70), 30, np.uint8), [s.round().astype(np.int32)],
+    ...                                         220), (5, 5), 2) for s in shapes]
+    >>> fitter = AAMFitter(AAM(n_pixels=300).fit(frames[::2], shapes[::2])).train(frames[::2], shapes[::2])
+    >>> result = AAMTracker(fitter, detector=False).track(frames, shapes[0], progress=False)
+    >>> result.c.shape, bool(np.abs(result.shapes - shapes).max() < 3)
+    ((10, 4), True)
     """
 
     def __init__(self, fitter: AAMFitter, threshold: float | None = None,

@@ -151,6 +151,20 @@ class BehaviourModel(RequiresFit):
     ----------
     F. Bettinger and T. F. Cootes, "A model of facial behaviour", FG 2004, sections 3.3-3.6.
     D. Ron, Y. Singer and N. Tishby, "The power of amnesia", Machine Learning 25, 1996.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from replicate.behaviour import BehaviourModel
+    >>> t = np.arange(500) / 25
+    >>> Y = np.c_[np.sin(2 * t) * (1 + (t > 10)), np.cos(3 * t)]
+    >>> Y = Y + 0.02 * np.random.default_rng(0).standard_normal(Y.shape)
+    >>> model = BehaviourModel(n_groups=3).fit(Y, fps=25)
+    >>> model.n_groups_, len(model.pieces_)
+    (3, 37)
+    >>> generated, labels = model.sample(200, rng=0)
+    >>> generated.shape, sorted(set(labels.tolist())) == [0, 1, 2]
+    ((200, 2), True)
     """
 
     _fit_call = "fit(Y, fps)"
