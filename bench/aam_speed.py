@@ -29,8 +29,9 @@ from replicate.video import VideoReader  # noqa: E402
 cv2.setNumThreads(1)
 
 
-def report(name, fitter, build, frames, truth):
-    """Track ``frames`` from ``truth[0]`` and print the figures for one video."""
+def report(name, fitter, build, frames, truth, target=None):
+    """Track ``frames`` from ``truth[0]`` and print the figures for one video, and whether its
+    tracking speed meets ``target`` frames per second (PASS or MISS), if one is given."""
     t = time.perf_counter()
     result = AAMTracker(fitter).track(frames, truth[0], progress=False)
     track = time.perf_counter() - t
@@ -44,6 +45,9 @@ def report(name, fitter, build, frames, truth):
           f"core, {1e3 * track / max(iters, 1):.2f} ms per iteration; error mean {100 * err.mean():.2f}%, "
           f"p95 {100 * np.percentile(err, 95):.2f}%, max {100 * err.max():.2f}% of the inter-ocular distance; "
           f"longest run above 5%: {longest_run(err > 0.05)} frames; global searches: {int(result.global_search.sum())}")
+    if target is not None:
+        speed = len(frames) / track
+        print(f"  target >= {target} frames/s on one core: {speed:.0f}: {'PASS' if speed >= target else 'MISS'}")
 
 
 def main():
@@ -62,7 +66,8 @@ def main():
         truth = np.load(folder / "landmarks.npy")[:n]
         t = time.perf_counter()
         fitter, _, _ = build_from_annotations(folder / "video.mp4", folder / "annotations")
-        report(f"{scenario} ({reader.size[0]}x{reader.size[1]})", fitter, time.perf_counter() - t, frames, truth)
+        report(f"{scenario} ({reader.size[0]}x{reader.size[1]})", fitter, time.perf_counter() - t, frames, truth,
+               target=250 if scenario == "dialog" else None)
         if scenario == "dialog":
             large(folder, frames[:1000], truth[:1000])
 
@@ -80,7 +85,7 @@ def large(folder, frames, truth, size=(720, 576)):
     images = [up(f) for f in VideoReader(folder / "video.mp4").read(annotated)]
     fitter = build_model(images, shapes * k)
     report(f"dialog ({size[0]}x{size[1]}, upscaled)", fitter, time.perf_counter() - t, [up(f) for f in frames],
-           truth * k)
+           truth * k, target=200)
 
 
 if __name__ == "__main__":

@@ -115,10 +115,15 @@ def main():
     sample20k = rows[-1]["sample 20000"]
     print("\ntargets:")
     if fit20k is not None:
-        print(f"  fit of 20000 x {D}:             {fit20k:7.2f} s   (target <= 30 s)")
+        print(f"  fit of 20000 x {D}:             {fit20k:7.2f} s   (target <= 30 s): {verdict(fit20k <= 30)}")
     print(f"  grouping 2000 sub-trajectories: {t_group:7.2f} s   (target <= 10 s; "
-          f"{X.shape[1]} values each)")
-    print(f"  sampling 20000 frames:          {sample20k:7.2f} s   (target <= 5 s)")
+          f"{X.shape[1]} values each): {verdict(t_group <= 10)}")
+    print(f"  sampling 20000 frames:          {sample20k:7.2f} s   (target <= 5 s): {verdict(sample20k <= 5)}")
+
+
+def verdict(met: bool) -> str:
+    """PASS when a target is met, MISS when not."""
+    return "PASS" if met else "MISS"
 
 
 if __name__ == "__main__":

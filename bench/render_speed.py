@@ -45,7 +45,8 @@ def main():
                         progress=False)
         dt = time.perf_counter() - t
         print(f"dialog, {args.frames} frames on {os.cpu_count()} cores: {dt:.1f} s, "
-              f"{args.frames / dt:.0f} frames/s (target: 20000 frames in 60 s, 333 frames/s)")
+              f"{args.frames / dt:.0f} frames/s (target: 20000 frames in 60 s, 333 frames/s): "
+              f"{'PASS' if args.frames / dt >= 20000 / 60 else 'MISS'}")
 
 
 if __name__ == "__main__":

@@ -57,12 +57,14 @@ def test_run_writes_everything(clip, tmp_path):
     assert ours["position"]["mu"] == pytest.approx(results["scores"]["training"]["ours"]["position"]["mu"])
     ar2 = json.loads(replicate("compare", traj, f"{traj}:ar2", "--json").stdout)
     assert ar2["speed"]["mu"] == pytest.approx(results["scores"]["training"]["ar2"]["speed"]["mu"])
-    assert json.loads(replicate("compare", f"{traj}:ours", f"{traj}:ours", "--json").stdout)["speed"]["mu"] == pytest.approx(1)
+    plain = json.loads(replicate("compare", f"{traj}:training", f"{traj}:ours_no_residuals", "--json").stdout)
+    assert plain["speed"]["mu"] == pytest.approx(results["scores"]["training"]["ours_no_residuals"]["speed"]["mu"])
     r = replicate("compare", traj, f"{traj}:take3")
     assert r.returncode == 2 and "'take3' is not one" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
 def test_the_pieces_chain(clip, tmp_path):
+    from replicate.compare import compare
     from replicate.pipeline import load_tracked_fitter, load_trajectory
 
     traj, model, gen = tmp_path / "traj.npz", tmp_path / "model", tmp_path / "gen.npz"
@@ -73,8 +75,10 @@ def test_the_pieces_chain(clip, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["gen.npz", "model.npz", "traj.npz"]   # one file each
     Y, fps = load_trajectory(gen)
     assert Y.shape[0] == 300 and fps == 25
-    r = replicate("compare", traj, traj, "--json")
-    assert json.loads(r.stdout)["position"]["mu"] == pytest.approx(1.0)
+    r = replicate("compare", traj, gen, "--json")
+    expected = compare(load_trajectory(traj)[0], Y)
+    assert json.loads(r.stdout) == {k: {"mu": pytest.approx(v.mu), "sigma": pytest.approx(v.sigma)}
+                                    for k, v in expected.items()}
     # the trajectory archive holds the AAM that tracked it: it re-encodes the tracked shapes
     fitter = load_tracked_fitter(traj)
     with np.load(traj) as z:

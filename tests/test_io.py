@@ -40,6 +40,34 @@ def test_atomic_write_replaces_whole(tmp_path):
     assert p.read_text() == "two" and [f.name for f in tmp_path.iterdir()] == ["t.txt"]
 
 
+def test_a_write_that_fails_midway_leaves_the_old_file(tmp_path, monkeypatch):
+    p = tmp_path / "t.txt"
+    write_text_atomic(p, "old")
+    real_fdopen = os.fdopen
+
+    class DiskFull:
+        """A file that takes half of what it is given, then fails (a full disk)."""
+
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.f.close()
+
+        def write(self, data):
+            self.f.write(data[:len(data) // 2])
+            self.f.flush()
+            raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("replicate.io.os.fdopen", lambda fd, mode: DiskFull(real_fdopen(fd, mode)))
+    with pytest.raises(OSError, match="No space left"):
+        write_text_atomic(p, "new and longer")
+    assert p.read_text() == "old" and [f.name for f in tmp_path.iterdir()] == ["t.txt"]
+
+
 def _good(path):
     save_model(path, "Thing", {"a": np.arange(3.0)}, {"alpha": 0.5})
 

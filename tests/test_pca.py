@@ -25,10 +25,19 @@ def test_reconstruction_and_variances(n, d):
     np.testing.assert_allclose(pca.total_variance_, X.var(axis=0, ddof=1).sum(), rtol=1e-9)
 
 
+@pytest.mark.parametrize("n, d", [(30, 20), (10, 50)])   # SVD and Gram routes
+def test_both_routes_find_the_covariance_eigenvectors(n, d):
+    X = data(n, d)
+    pca = PCA().fit(X)
+    evals, evecs = np.linalg.eigh(np.cov(X, rowvar=False))
+    k = pca.n_components_
+    top = evecs[:, ::-1][:, :k].T                            # largest eigenvalues first
+    np.testing.assert_allclose(np.abs(pca.components_ @ top.T), np.eye(k), atol=1e-7)
+    np.testing.assert_allclose(pca.variances_, evals[::-1][:k], rtol=1e-9)
+
+
 def test_both_routes_agree():
     X = data(30, 20)
-    a, b = PCA().fit(X), PCA().fit(np.c_[X, np.zeros((30, 0))])
-    np.testing.assert_allclose(a.components_, b.components_, atol=1e-9)
     small = PCA().fit(X[:15])                               # Gram route
     big = PCA().fit(np.repeat(X[:15], 2, axis=0))           # SVD route, same directions
     np.testing.assert_allclose(np.abs(small.components_), np.abs(big.components_), atol=1e-7)
