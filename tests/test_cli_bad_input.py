@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from data_synth.generate import render_sequence
+from replicate.errors import InputError, NotFittedError
 from replicate.landmarks import read_pts, write_pts
 from replicate.outputs import MARKER
 from replicate.video import VideoReader, write_video
@@ -271,3 +272,29 @@ def test_bad_input_is_one_line_and_touches_nothing(template, tmp_path, make, arg
     assert lines[0].startswith("replicate: error: ") and message in lines[0], lines[0]
     assert snapshot(ws) == before                      # byte-identical, nothing added or removed
     assert r.stdout == ""
+
+
+@pytest.mark.parametrize("error", [IndexError("index 3 is out of bounds"), KeyError("labels"),
+                                   NotFittedError("this BehaviourModel is not fitted yet: call fit(Y, fps) first")])
+def test_a_bug_keeps_its_traceback(monkeypatch, error):
+    """Only bad input (InputError), OS errors and the command's own complaints become one line:
+    anything else is a bug and propagates, traceback and all."""
+    from replicate import cli
+
+    def broken(args):
+        raise error
+
+    monkeypatch.setattr(cli, "cmd_compare", broken)
+    with pytest.raises(type(error)):
+        cli.main(["compare", "reference.npz", "generated.npz"])
+
+
+def test_bad_input_is_one_line_and_status_2(monkeypatch, capsys):
+    from replicate import cli
+
+    def bad(args):
+        raise InputError("reference.npz: not a trajectory archive")
+
+    monkeypatch.setattr(cli, "cmd_compare", bad)
+    assert cli.main(["compare", "reference.npz", "generated.npz"]) == 2
+    assert capsys.readouterr().err == "replicate: error: reference.npz: not a trajectory archive\n"
