@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..pca import PCA
+from .._checks import RequiresFit, as_matrix
 from ..errors import InputError
 
 __all__ = ["GroupModel", "split_vector"]
 
 
-class GroupModel:
+class GroupModel(RequiresFit):
     """PCA of a group's ``[s; δ]`` vectors, with a Gaussian over the PCA parameters.
 
     A member is approximated as ``mean + Q b`` (equation 2 without its residual ``R``), and ``b``
@@ -49,6 +50,8 @@ class GroupModel:
     Paper section 3.4.1, equation (2).
     """
 
+    _fit_call = "fit(X)"
+
     def __init__(self, n_components: int | float | None = 0.95):
         self.n_components = n_components
 
@@ -57,12 +60,7 @@ class GroupModel:
 
         ``start_dims`` (the piece's ``d``) says which leading coordinates are its first point, for
         the residual variance that conditioning on a start uses; None takes every coordinate."""
-        X = np.asarray(X, dtype=float)
-        if X.ndim != 2 or len(X) == 0 or X.shape[1] == 0:
-            raise InputError(f"X must be a non-empty (n_members, n_features) array of [s; delta] "
-                             f"vectors, got shape {X.shape}")
-        if not np.isfinite(X).all():
-            raise InputError("X contains NaN or infinity")
+        X = as_matrix(X, "X", "n_members", "n_features", hint=" of [s; delta] vectors", unit="members")
         self.pca_ = PCA(self.n_components).fit(X)
         b = self.pca_.transform(X)
         self.b_mean_ = b.mean(axis=0)

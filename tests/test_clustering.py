@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from replicate.behaviour.grouping import GroupingResult, group_subtrajectories
+from replicate.behaviour.clustering import GroupingResult, group_subtrajectories
 
 
 def total_variance(U):
@@ -99,5 +99,5 @@ def test_bad_input():
         group_subtrajectories(X)
     with pytest.raises(ValueError, match="max_variance"):
         group_subtrajectories(X, max_variance=-1.0)
-    with pytest.raises(ValueError, match="non-empty"):
+    with pytest.raises(ValueError, match="at least 1 are needed"):
         group_subtrajectories(np.zeros((0, 3)), 1)
