@@ -34,12 +34,20 @@ timed = t0=$$(date +%s%N); $(2); rc=$$?; dt=$$(( ($$(date +%s%N) - t0) / 1000000
 all: book
 
 # --- virtualenv: rebuilt only when the pins or the package metadata change -----------------------
+# pip installs only uv (its pin in requirements.txt), reading no configuration file
+# (PIP_CONFIG_FILE=/dev/null): a machine's pip.conf may name indexes that do not exist, and pip
+# warns about each for every package. uv then installs the pins from PyPI, reading no uv.toml
+# (UV_NO_CONFIG=1) and no pip configuration, so the set-up depends on no machine's settings.
+UV_PIN := $(shell grep -E '^uv==' requirements.txt)
+UV     := UV_NO_CONFIG=1 $(VENV)/bin/uv pip install --python $(PY) --quiet
+
 venv: $(STAMP)
 
 $(STAMP): requirements.txt requirements-dlib.txt pyproject.toml
 	@test -x $(PY) || { echo "[venv] creating $(VENV) with $$(command -v $(PYTHON))"; $(PYTHON) -m venv $(VENV); }
-	@$(call timed,venv,$(PY) -m pip install --quiet -r requirements.txt -r requirements-dlib.txt && \
-		$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .)
+	@$(call timed,venv uv,PIP_CONFIG_FILE=/dev/null $(PY) -m pip install --quiet --disable-pip-version-check $(UV_PIN))
+	@$(call timed,venv packages,$(UV) -r requirements.txt -r requirements-dlib.txt && \
+		$(UV) --no-deps --no-build-isolation -e .)
 	@touch $@
 
 # --- synthetic data: always invoked; the generator skips scenarios that are up to date ------------

@@ -35,20 +35,23 @@ from __future__ import annotations
 
 import argparse
 import html.parser
+import os
 import re
 import shutil
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import check_html  # noqa: E402  (book/check_html.py, beside this script)
+from parallel import Job, cpu_seconds, default_workers, run_jobs  # noqa: E402  (book/parallel.py)
 
 ROOT = Path(__file__).resolve().parent.parent
 BOOK = ROOT / "book"
-SKIP_NAMES = {"build.py", "check_html.py", "__pycache__", ".ipynb_checkpoints"}
+SKIP_NAMES = {"build.py", "check_html.py", "parallel.py", "__pycache__", ".ipynb_checkpoints"}
 #: The per-video template, run once for each synthetic video (Table 1's rows) into
 #: ``book/video_<scenario>.ipynb``; a reader reruns the same template on their own video.
 #: The per-video page, shipped with the package for `replicate report`.
@@ -61,8 +64,13 @@ REAL_VIDEOS = (("cap12_edit", "R1"), ("cap13_edit2", "R2"))
 #: dlib-annotated frames per real clip (at most a third of its frames).
 REAL_ANNOTATED = 150
 #: The appearance page's accuracy check on the real clips: dlib marks every 5th frame, the
-#: multiples of 10 build the model and the others judge the tracker.
+#: multiples of :data:`REAL_BUILD_EVERY` build the model and the others judge the tracker.
 REAL_EVERY = 5
+REAL_BUILD_EVERY = 10
+#: Book notebooks declaring this parameter read the per-video runs' results: they run after them.
+READS_RESULTS = "results_dir"
+#: The book notebook that runs first among those that do not read results (it is the longest).
+LONGEST = "appearance_model.ipynb"
 
 
 def retitle(notebook: Path, title: str) -> None:
@@ -76,55 +84,99 @@ def retitle(notebook: Path, title: str) -> None:
     nbformat.write(nb, notebook)
 
 
-def annotate_real(video: Path, folder: Path) -> Path:
-    """dlib's landmarks on :data:`REAL_ANNOTATED` frames of a real clip, kept between builds."""
+def annotate_real(video: str, folder: str, every: int | None = None) -> str:
+    """dlib's landmarks on :data:`REAL_ANNOTATED` frames of a real clip, or on every
+    ``every``-th, kept between builds."""
     from replicate.annotate import annotate_video
     from replicate.outputs import MARKER
 
-    if not (folder / MARKER).is_file():
+    if not (Path(folder) / MARKER).is_file():
         t = time.perf_counter()
-        annotate_video(video, folder, count=REAL_ANNOTATED, progress=False)
-        log(f"dlib annotated {video.name} into {folder} ({time.perf_counter() - t:.1f} s)")
+        annotate_video(video, folder, count=REAL_ANNOTATED, every=every, progress=False)
+        log(f"dlib annotated {Path(video).name} into {folder} ({time.perf_counter() - t:.1f} s)")
     return folder
 
 
-def annotate_real_every(real_dir: Path | None, out: Path) -> dict:
-    """dlib's landmarks on every :data:`REAL_EVERY`-th frame of each real clip present, for the
-    appearance page's accuracy check; ``{name: [video, folder]}``, kept between builds."""
-    from replicate.annotate import annotate_video
-    from replicate.outputs import MARKER
-
+def real_clips(real_dir: Path | None, out: Path) -> dict:
+    """The real clips present: ``{name: (video, folder of REAL_ANNOTATED frames' marks, folder of
+    every REAL_EVERY-th frame's marks)}`` (the folders are filled by the tracking stage)."""
     found = {}
     for name, _ in REAL_VIDEOS:
         video = real_dir / f"{name}.mp4" if real_dir else None
-        if video is None or not video.is_file():
-            continue
-        folder = out / "real" / name / f"every{REAL_EVERY}"
-        if not (folder / MARKER).is_file():
-            t = time.perf_counter()
-            annotate_video(video, folder, every=REAL_EVERY, progress=False)
-            log(f"dlib annotated every {REAL_EVERY}th frame of {video.name} into {folder} ({time.perf_counter() - t:.1f} s)")
-        found[name] = [str(video), str(folder)]
+        if video is not None and video.is_file():
+            found[name] = (str(video), str(out / "real" / name / "annotations"),
+                           str(out / "real" / name / f"every{REAL_EVERY}"))
     return found
 
 
-def real_runs(src: Path, real_dir: Path | None, out: Path, book_params: dict) -> list[tuple[Path, dict]]:
+def real_runs(src: Path, real_dir: Path | None, clips: dict, book_params: dict) -> list[tuple[Path, dict]]:
     """Runs of the per-video template on the real clips that are present; a page saying what is
     missing stands in for each absent one, so the table of contents holds either way."""
     runs = []
     for name, label in REAL_VIDEOS:
-        video = real_dir / f"{name}.mp4" if real_dir else None
         page = src / "book" / f"video_{name}.ipynb"
-        if video is None or not video.is_file():
+        if name not in clips:
+            video = real_dir / f"{name}.mp4" if real_dir else None
             page.with_suffix(".md").write_text(
                 f"# {label}: {name}\n\nThe real clip `{name}.mp4` was not found "
                 f"({'no --real-dir given' if video is None else video}), so this build has no real-footage row "
                 "for it. The clips live in `../shared/data/real/` beside a checkout.\n")
             continue
-        ann = annotate_real(video, out / "real" / name / "annotations")
-        runs.append((page, dict(book_params, video=str(video), annotations=str(ann), name=name, label=label,
+        video, ann, _ = clips[name]
+        runs.append((page, dict(book_params, video=video, annotations=ann, name=name, label=label,
                                 reference_video="", reference_annotations="")))
     return runs
+
+
+def build_model(video: str, annotations: str, cache_dir: str) -> None:
+    """Build a video's AAM into the tracking cache (:func:`replicate.tracking_cache.build_model`)."""
+    from replicate import tracking_cache
+
+    tracking_cache.build_model(video, annotations, cache_dir=cache_dir)
+
+
+def track(video: str, annotations: str, take: str, take_annotations: str, cache_dir: str) -> None:
+    """Track ``take`` (the video itself or its second take) from its first annotated frame with
+    the AAM of ``video`` into the tracking cache, as the per-video page does."""
+    from replicate import tracking_cache
+    from replicate.landmarks import read_annotation_folder
+
+    fitter, key, _ = tracking_cache.build_model(video, annotations, cache_dir=cache_dir)
+    frames, shapes = read_annotation_folder(take_annotations)
+    tracking_cache.track(fitter, key, take, int(frames[0]), shapes[0], cache_dir=cache_dir)
+
+
+def accuracy(video: str, annotations: str, cache_dir: str) -> None:
+    """The appearance page's accuracy check on a real clip, into the tracking cache."""
+    from replicate import tracking_cache
+
+    tracking_cache.accuracy_between_annotations(video, annotations, every=REAL_BUILD_EVERY, cache_dir=cache_dir)
+
+
+def tracking_jobs(data_dir: Path, clips: dict, cache_dir: Path) -> list[Job]:
+    """Every AAM and trajectory the pages use: per video, its model, then its tracking and its
+    second take's (at once); per real clip, dlib's marks first and the appearance page's
+    accuracy check. The videos are taken longest (largest) first."""
+    cache = str(cache_dir)
+    videos = []                      # (name, video, annotations, [(take name, video, annotations)], jobs before)
+    for scenario, _ in VIDEOS:
+        take, take2 = data_dir / scenario, data_dir / f"{scenario}-take2"
+        v, a = str(take / "video.mp4"), str(take / "annotations")
+        takes = [(scenario, v, a)] + ([(take2.name, str(take2 / "video.mp4"), str(take2 / "annotations"))]
+                                      if take2.is_dir() else [])
+        videos.append((scenario, v, a, takes, []))
+    for name, (v, a, every) in clips.items():
+        marks = [Job(f"annotate {name}", annotate_real, (v, a)),
+                 Job(f"annotate {name} every {REAL_EVERY}th frame", annotate_real, (v, every, REAL_EVERY))]
+        videos.append((name, v, a, [(name, v, a)], marks))
+    jobs = []
+    for name, v, a, takes, marks in sorted(videos, key=lambda x: -Path(x[1]).stat().st_size):
+        jobs += marks
+        jobs.append(Job(f"model {name}", build_model, (v, a, cache), tuple(j.name for j in marks[:1])))
+        jobs += [Job(f"track {t}", track, (v, a, tv, ta, cache), (f"model {name}",)) for t, tv, ta in takes]
+        if marks:
+            jobs.append(Job(f"accuracy {name}", accuracy, (v, clips[name][2], cache), (marks[1].name,)))
+    return jobs
 
 
 def template_runs(src: Path, data_dir: Path, book_params: dict) -> list[tuple[Path, dict]]:
@@ -142,6 +194,16 @@ def template_runs(src: Path, data_dir: Path, book_params: dict) -> list[tuple[Pa
 
 def log(msg: str) -> None:
     print(f"[book] {msg}", flush=True)
+
+
+@contextmanager
+def stage(name: str):
+    """Print ``[time] book NAME: wall, CPU (load)`` after the block: the CPU seconds of this
+    process and its children tell the work apart from the waiting on a busy machine."""
+    t, c, load = time.perf_counter(), cpu_seconds(), os.getloadavg()[0]
+    yield
+    print(f"[time] book {name}: {time.perf_counter() - t:.1f} s wall, {cpu_seconds() - c:.1f} s CPU "
+          f"(load average {load:.1f} before, {os.getloadavg()[0]:.1f} after)", flush=True)
 
 
 class BuildError(RuntimeError):
@@ -236,6 +298,33 @@ def run_notebook(nb: Path, out: Path, book_params: dict) -> None:
             f"Rerun it alone with: papermill {nb} /tmp/out.ipynb --cwd {out.parent} {shown}") from None
 
 
+def execute(nb: Path, target: Path, params: dict, title: str | None) -> None:
+    """:func:`run_notebook`, then :func:`retitle` the page when ``title`` is given."""
+    run_notebook(nb, target, params)
+    if title:
+        retitle(target, title)
+
+
+def notebook_jobs(src: Path, notebooks: list[Path], template: list[tuple[Path, dict]], book_params: dict) -> list[Job]:
+    """The per-video runs and the book's notebooks, longest first; those declaring
+    :data:`READS_RESULTS` after every per-video run, since they read its results."""
+    import papermill as pm
+
+    runs = sorted(template, key=lambda r: -Path(r[1]["video"]).stat().st_size)
+    first = [Job(target.name, execute, (TEMPLATE, target, params, f"{params['label']}: {params['name']}"))
+             for target, params in runs]
+    reads, others = [], []
+    for nb in notebooks:
+        (reads if READS_RESULTS in pm.inspect_notebook(str(nb)) else others).append(nb)
+    others.sort(key=lambda nb: nb.name != LONGEST)          # stable: the longest, then in order
+
+    def job(nb, after=()):
+        return Job(nb.name, execute, (nb, src / nb.relative_to(ROOT), book_params, None), after)
+
+    ordered = first[:1] + [job(nb) for nb in others[:1]] + first[1:] + [job(nb) for nb in others[1:]]
+    return ordered + [job(nb, tuple(j.name for j in first)) for nb in reads]
+
+
 class _MediaLinks(html.parser.HTMLParser):
     """Collect the ``src`` of ``<video>`` and ``<source>`` tags."""
 
@@ -281,6 +370,8 @@ def main(argv=None) -> int:
     ap.add_argument("--real-dir", default=str(REAL_DIR) if REAL_DIR.is_dir() else "",
                     help="folder of the real clips (default ../shared/data/real when present; '' for none)")
     ap.add_argument("--no-html", action="store_true", help="stage and execute only")
+    ap.add_argument("--workers", type=int, default=0,
+                    help="processes running tracking jobs and notebooks at once (default: the cores available)")
     ap.add_argument("--output-root", default=str(ROOT),
                     help="folder under which _build/ is written (default: the repo; tests use a temporary one)")
     args = ap.parse_args(argv)
@@ -293,48 +384,50 @@ def main(argv=None) -> int:
     book_params = {"data_dir": str(data_dir), "static_dir": str(src / "_static"),
                    "results_dir": str(out / "results")}
     book_params.update({k: yaml.safe_load(v) for k, v in args.parameter})
+    workers = args.workers or default_workers()
     try:
         if not data_dir.is_dir():
             raise BuildError(f"{data_dir}: no data folder; run `make data` first (or pass --data-dir)")
-        t0 = t = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_seconds()
         real_dir = Path(args.real_dir).resolve() if args.real_dir else None
-        book_params["real_annotations"] = annotate_real_every(real_dir, out)
-        notebooks = stage_sources(src)
-        check_toc(notebooks)
-        log(f"staged sources in {src} ({time.perf_counter() - t:.1f} s)")
-        # the per-video runs first: Table 1, real footage and Interpretations read their results
-        for nb in [TEMPLATE] + notebooks:
-            runs = (template_runs(src, data_dir, book_params)
-                    + real_runs(src, real_dir, out, book_params)
-                    if nb == TEMPLATE else [(src / nb.relative_to(ROOT), book_params)])
-            for target, params in runs:
-                t = time.perf_counter()
-                run_notebook(nb, target, params)
-                if nb == TEMPLATE:
-                    retitle(target, f"{params['label']}: {params['name']}")
-                log(f"executed {nb.relative_to(ROOT)} -> {target.name} ({time.perf_counter() - t:.1f} s)")
+        clips = real_clips(real_dir, out)
+        book_params.update(cache_dir=str(out / "cache"), real_every=REAL_BUILD_EVERY,
+                           real_annotations={name: [v, every] for name, (v, _, every) in clips.items()})
+        with stage("stage"):
+            notebooks = stage_sources(src)
+            check_toc(notebooks)
+        with stage(f"track (every AAM and trajectory, {workers} workers)"):
+            started = time.time()
+            run_jobs(tracking_jobs(data_dir, clips, out / "cache"), workers,
+                     on_done=lambda job, _, sec: log(f"{job.name} ({sec:.1f} s)"))
+            from replicate.tracking_cache import prune
+
+            for path in prune(out / "cache", started):
+                log(f"removed the unused cache entry {path.name}")
+        with stage(f"execute ({workers} workers)"):
+            run_jobs(notebook_jobs(src, notebooks, template_runs(src, data_dir, book_params)
+                                   + real_runs(src, real_dir, clips, book_params), book_params), workers,
+                     on_done=lambda job, _, sec: log(f"executed {job.name} ({sec:.1f} s)"))
         if args.no_html:
             return 0
-        t = time.perf_counter()
-        for stale in (html_dir, out / "jupyter_execute", out / ".doctrees"):
-            shutil.rmtree(stale, ignore_errors=True)   # no images or pages left from older builds
-        cmd = [jupyter_book(), "build", str(src), "--path-output", str(out.parent), "--builder", "html",
-               "--all", "-W", "--keep-going"]
-        log(" ".join(cmd))
-        if subprocess.run(cmd, cwd=ROOT).returncode != 0:
-            raise BuildError("jupyter-book build failed (warnings count as errors); the messages above "
-                             "name the page and line. Executed notebooks are in " + str(src))
-        if not (html_dir / "index.html").is_file():
-            raise BuildError(f"jupyter-book reported success but wrote no {html_dir / 'index.html'}")
-        log(f"built HTML in {html_dir} ({time.perf_counter() - t:.1f} s)")
-        n_videos = check_media(html_dir)
-        log(f"{n_videos} video links resolve")
-        t = time.perf_counter()
-        problems = check_html.check(html_dir)
-        if problems:
-            raise BuildError("the browser check found problems:\n  " + "\n  ".join(problems))
-        log(f"every page loads in headless chromium with its images and videos, nothing fetched "
-            f"from the network ({time.perf_counter() - t:.1f} s); total {time.perf_counter() - t0:.1f} s")
+        with stage("html"):
+            for stale in (html_dir, out / "jupyter_execute", out / ".doctrees"):
+                shutil.rmtree(stale, ignore_errors=True)   # no images or pages left from older builds
+            cmd = [jupyter_book(), "build", str(src), "--path-output", str(out.parent), "--builder", "html",
+                   "--all", "-W", "--keep-going"]
+            log(" ".join(cmd))
+            if subprocess.run(cmd, cwd=ROOT).returncode != 0:
+                raise BuildError("jupyter-book build failed (warnings count as errors); the messages above "
+                                 "name the page and line. Executed notebooks are in " + str(src))
+            if not (html_dir / "index.html").is_file():
+                raise BuildError(f"jupyter-book reported success but wrote no {html_dir / 'index.html'}")
+        with stage("check"):
+            log(f"{check_media(html_dir)} video links resolve")
+            problems = check_html.check(html_dir)
+            if problems:
+                raise BuildError("the browser check found problems:\n  " + "\n  ".join(problems))
+            log("every page loads in headless chromium with its images and videos, nothing fetched from the network")
+        print(f"[time] book total: {time.perf_counter() - t0:.1f} s wall, {cpu_seconds() - c0:.1f} s CPU", flush=True)
         log(f"open {html_dir / 'index.html'}")
     except BuildError as e:
         print(f"[book] error: {e}", file=sys.stderr, flush=True)

@@ -145,3 +145,14 @@ def test_markdown_table():
     assert t.splitlines() == ["| name | x |", "|---|---|", "| a\\|b | 1 |", "| c | 2.5 |"]
     with pytest.raises(ValueError, match="row 0 has 1 cells for 2 columns"):
         figures.markdown_table([["a"]], ["name", "x"])
+
+
+def test_trajectory_3d_four_panels_two_by_two():
+    """Figure 4's four panels are laid out two by two, each as wide as half the figure."""
+    Y = np.random.default_rng(0).normal(size=(50, 3))
+    fig = figures.trajectory_3d({k: Y for k in "abcd"})
+    boxes = [ax.get_position() for ax in fig.axes]
+    assert len(boxes) == 4
+    assert len({round(b.y0, 3) for b in boxes}) == 2 and len({round(b.x0, 3) for b in boxes}) == 2
+    assert min(b.width for b in boxes) * fig.get_figwidth() > 4.0       # inches per panel
+    plt.close(fig)

@@ -381,15 +381,19 @@ def errors_over_time(errors: dict, fps: float, bounds=(0.02, 0.05)):
     return fig
 
 
-def trajectory_3d(trajectories: dict, modes=(0, 1, 2), title: str | None = None):
-    """Trajectories in three appearance modes, in 3-D (the layout of the paper's Figure 4).
+def trajectory_3d(trajectories: dict, modes=(0, 1, 2), title: str | None = None, ncols: int = 2):
+    """Trajectories in three appearance modes, in 3-D (the panels of the paper's Figure 4).
 
     Parameters
     ----------
     trajectories : dict of str to (n_frames, n_params) ndarray
-        One panel each.
+        One panel each, ``ncols`` to a row (four panels: two by two, each large enough to read
+        at the book's width).
     modes : (int, int, int)
         The modes on the axes (0-based).
+    title : str, optional
+    ncols : int
+        Panels per row.
 
     Returns
     -------
@@ -397,15 +401,17 @@ def trajectory_3d(trajectories: dict, modes=(0, 1, 2), title: str | None = None)
     """
     import matplotlib.pyplot as plt
 
-    fig = plt.figure(figsize=(4 * len(trajectories), 4))
+    ncols = max(1, min(ncols, len(trajectories)))
+    nrows = -(-len(trajectories) // ncols)
+    fig = plt.figure(figsize=(5.5 * ncols, 5 * nrows))
     for k, (name, Y) in enumerate(trajectories.items()):
-        ax = fig.add_subplot(1, len(trajectories), k + 1, projection="3d")
+        ax = fig.add_subplot(nrows, ncols, k + 1, projection="3d")
         Y = np.asarray(Y)
         ax.plot(*(Y[:, m] for m in modes), lw=0.6)
         ax.set_xlabel(f"c{modes[0] + 1}")
         ax.set_ylabel(f"c{modes[1] + 1}")
         ax.set_zlabel(f"c{modes[2] + 1}")
-        ax.set_title(name, fontsize=9)
+        ax.set_title(name, fontsize=11)
     if title:
         fig.suptitle(title)
     fig.tight_layout()

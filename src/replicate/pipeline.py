@@ -24,7 +24,7 @@ from .errors import InputError
 from .io import read_archive, read_model, save_model, write_text_atomic
 from .video import VideoReader, VideoWriter
 
-__all__ = ["GaussianIID", "track_video", "tracking_report", "save_trajectory", "load_trajectory",
+__all__ = ["GaussianIID", "track_video", "track_from", "tracking_report", "save_trajectory", "load_trajectory",
            "load_tracked_fitter", "min_frames", "require_frames", "fit_models", "generate", "score", "significance",
            "render_trajectory", "write_results",
            "MODELS"]
@@ -79,13 +79,32 @@ def track_video(video, annotations, progress: bool = False, index_base: int = 0)
         ``result.c`` is the trajectory ``Y``, one row per frame of the video.
     fps : float
     """
+    fitter, frames, shapes = build_from_annotations(video, annotations, index_base=index_base, progress=progress)
+    result, fps = track_from(fitter, video, int(frames[0]), shapes[0], progress=progress)
+    return fitter, result, fps
+
+
+def track_from(fitter: AAMFitter, video, start: int, first_shape: np.ndarray,
+               progress: bool = False) -> tuple[TrackResult, float]:
+    """Track every frame of a video with a trained fitter: from frame ``start``, whose landmarks
+    are ``first_shape``, to the end, and the frames before it backwards from it.
+
+    Returns
+    -------
+    result : TrackResult
+        One row per frame of the video.
+    fps : float
+
+    Raises
+    ------
+    InputError
+        If far fewer frames decode than the video's header announces.
+    """
     import itertools
 
-    fitter, frames, shapes = build_from_annotations(video, annotations, index_base=index_base, progress=progress)
     reader = VideoReader(video)
     tracker = AAMTracker(fitter)
-    start = int(frames[0])
-    result = tracker.track(itertools.islice(reader, start, None), shapes[0], n_frames=len(reader) - start,
+    result = tracker.track(itertools.islice(reader, start, None), first_shape, n_frames=len(reader) - start,
                            progress=progress)
     if start > 0:
         before = tracker.track(reader.read(range(start - 1, -1, -1)), result.shapes[0], progress=False)
@@ -95,7 +114,7 @@ def track_video(video, annotations, progress: bool = False, index_base: int = 0)
     if len(result.c) < len(reader) - max(2, len(reader) // 100):
         raise InputError(f"{video}: truncated or corrupt: its header announces {len(reader)} frames but "
                          f"only {len(result.c)} decode; re-encode or re-download it")
-    return fitter, result, reader.fps
+    return result, reader.fps
 
 
 def tracking_report(result: TrackResult) -> dict:
