@@ -3,30 +3,45 @@
 Usage (``make book`` calls this with the venv's python)::
 
     python book/build.py [--data-dir data/synth] [-p NAME VALUE ...] [--no-html] [--output-root DIR]
+                         [--workers N]
 
-Everything goes under ``_build/`` at the repo root (or under ``--output-root``). Stages, each timed:
+Everything goes under ``_build/`` at the repo root (or under ``--output-root``). Stages, each
+timed (``[time] book STAGE: wall, CPU`` of this process and its children, and the load average:
+on a shared machine the CPU seconds are the work, the wall seconds include the waiting):
 
 1. **Stage.** ``_build/src/`` is emptied and receives copies of the repo-root ``_config.yml`` and
    ``_toc.yml`` (the source of truth), every non-notebook file of ``book/`` (markdown pages,
    images, ...) at the same relative path, and the repo-root ``_static/`` if there is one (without
    its ``videos/``, which notebooks fill).
-2. **Execute.** Every ``book/**/*.ipynb`` is run by papermill with its default parameters into
+2. **Track.** Every appearance model and trajectory the pages use is computed once into the
+   tracking cache ``_build/cache/`` (:mod:`replicate.tracking_cache`, keyed by the hashes of the
+   videos, the annotations, the settings and the code): per video its AAM (capacity validated on
+   its annotations), then its tracking and its second take's at once; per real clip dlib's
+   marks and the appearance page's accuracy check. Jobs run ``--workers`` at a time (default:
+   the cores available), the longest video's first. Entries that this build did not use are
+   removed; a later build with the same inputs tracks nothing.
+3. **Execute.** Every ``book/**/*.ipynb`` is run by papermill with its default parameters into
    ``_build/src/book/...``, with that folder as the working directory, so relative paths behave
-   as in the repo. Of the book-wide parameters below, each notebook receives the ones its
-   ``parameters`` cell declares:
+   as in the repo; the per-video template once per video. ``--workers`` notebooks run at once,
+   each in its own kernel (its outputs and glue are those of a run alone); those declaring
+   ``results_dir`` (Table 1, Real footage, Interpretations) after every per-video run. Of the
+   book-wide parameters below, each notebook receives the ones its ``parameters`` cell declares:
 
    - ``data_dir``: absolute path of the synthetic data (``--data-dir``);
    - ``static_dir``: absolute path of ``_build/src/_static``, where notebooks copy videos
      (``replicate.figures.publish_video``), so they end up in ``_build/html/_static/videos/``
      (Jupyter Book adds an existing ``_static`` folder to Sphinx's ``html_static_path``);
+   - ``results_dir``: where the per-video runs write their results;
+   - ``cache_dir``: the tracking cache, which the pages load their AAMs and trajectories from;
+   - ``real_annotations``, ``real_every``: the real clips' marks for the appearance page;
    - anything given with ``-p NAME VALUE`` (the value is parsed as YAML, as papermill does).
 
    A failing notebook is reported with its cell and error, and the build stops before the HTML.
-3. **HTML.** ``jupyter-book build _build/src --path-output . --all -W --keep-going`` with
+4. **HTML.** ``jupyter-book build _build/src --path-output . --all -W --keep-going`` with
    execution off (``_config.yml``), so any warning fails the build. Jupyter Book writes into
    ``<path-output>/_build/``, so the HTML lands in ``_build/html/`` (open
    ``_build/html/index.html``), next to ``_build/jupyter_execute/`` and ``_build/.doctrees/``.
-4. **Check.** Every ``<video src>`` / ``<source src>`` of the built pages must resolve to a file,
+5. **Check.** Every ``<video src>`` / ``<source src>`` of the built pages must resolve to a file,
    and every page must load in headless chromium with its images and videos and without fetching
    anything from the network (``book/check_html.py``; skipped with a note without chromium).
 """
