@@ -110,8 +110,12 @@ def memorisation(Y: np.ndarray, training: np.ndarray, radius: float = 0.05) -> f
     from scipy.spatial import cKDTree
 
     training = np.asarray(training, float)
-    dist, _ = cKDTree(training).query(np.asarray(Y, float), k=1)
-    return float(np.mean(dist <= radius * spread(training)))
+    r = radius * spread(training)
+    # only whether a neighbour lies within r matters: bounding the search there lets the tree
+    # prune (in 30 dimensions an unbounded search visits nearly every training frame, so its
+    # cost grew with the product of the lengths); frames without one get an infinite distance
+    dist, _ = cKDTree(training).query(np.asarray(Y, float), k=1, distance_upper_bound=r * (1 + 1e-9))
+    return float(np.mean(dist <= r))
 
 
 def dispersion(Y: np.ndarray, training: np.ndarray, modes: int = 6) -> np.ndarray:
