@@ -400,6 +400,9 @@ def main(argv=None) -> int:
                    "results_dir": str(out / "results")}
     book_params.update({k: yaml.safe_load(v) for k, v in args.parameter})
     workers = args.workers or default_workers()
+    from replicate.outputs import Interrupted, raise_on_signals
+
+    raise_on_signals()               # a terminated build stops its jobs (book/parallel.py) first
     try:
         if not data_dir.is_dir():
             raise BuildError(f"{data_dir}: no data folder; run `make data` first (or pass --data-dir)")
@@ -447,6 +450,9 @@ def main(argv=None) -> int:
     except BuildError as e:
         print(f"[book] error: {e}", file=sys.stderr, flush=True)
         return 1
+    except Interrupted as e:
+        print(f"[book] stopped by {e}; the running jobs were stopped", file=sys.stderr, flush=True)
+        return 128 + e.signum
     return 0
 
 

@@ -1,6 +1,6 @@
 """Running the build's independent jobs in worker processes, within the machine's cores.
 
-A job is a picklable function call with the names of the jobs it must wait for. Of the jobs
+A job is a function call (its result must pickle) with the names of the jobs it must wait for. Of the jobs
 whose prerequisites are done, the one listed first starts first, so listing the longest chain
 first (the 20000-frame dialog) keeps it off the end of the build. Each job runs in its own
 process, the same whatever the number of workers, so the results do not depend on it.
@@ -9,10 +9,11 @@ process, the same whatever the number of workers, so the results do not depend o
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.connection
 import os
 import resource
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+import traceback
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -38,43 +39,65 @@ def cpu_seconds() -> float:
                for f in ("ru_utime", "ru_stime"))
 
 
-def _timed(fn, args):
+def _child(conn, fn, args) -> None:
+    """Run one job in a worker process and send ``(ok, result or exception, seconds)`` back."""
+    from replicate.outputs import raise_on_signals
+
+    raise_on_signals()             # a terminate from the parent unwinds the job (its kernel is shut down)
     t = time.perf_counter()
-    return fn(*args), time.perf_counter() - t
+    try:
+        conn.send((True, fn(*args), time.perf_counter() - t))
+    except BaseException as err:   # noqa: BLE001 -- every failure goes back to the parent
+        try:
+            conn.send((False, err, time.perf_counter() - t))
+        except Exception:          # an exception that does not pickle: its text
+            conn.send((False, RuntimeError("".join(traceback.format_exception(err))), time.perf_counter() - t))
 
 
 def run_jobs(jobs: list[Job], workers: int, on_done: Callable[[Job, Any, float], None] | None = None) -> dict:
-    """Run ``jobs`` on ``workers`` processes; ``{name: result}``.
+    """Run ``jobs``, at most ``workers`` at a time, each in a process of its own; ``{name: result}``.
 
     ``on_done(job, result, seconds)`` is called in this process as each finishes. The first
-    exception a job raises is raised here, after the running jobs have finished (no new one starts).
+    exception a job raises is raised here; on it, or on any exception in this process (an
+    interrupt), the running jobs are terminated and waited for, so none outlives the build.
     """
     names = [j.name for j in jobs]
     unknown = {a for j in jobs for a in j.after} - set(names)
     if unknown or len(set(names)) != len(names):
         raise ValueError(f"jobs: unknown prerequisites {sorted(unknown)} or repeated names")
+    # fork: this process has imported nothing heavy and runs no threads; each job imports its own
+    ctx = multiprocessing.get_context("fork")
     results: dict[str, Any] = {}
     waiting = list(jobs)
-    running = {}
-    # a fresh interpreter per worker: nothing of this process's state (threads, imports) is inherited
-    with ProcessPoolExecutor(max(1, workers), mp_context=multiprocessing.get_context("spawn")) as pool:
+    running: dict = {}
+    try:
         while waiting or running:
             ready = [j for j in waiting if all(a in results for a in j.after)]
             for job in ready[:max(1, workers) - len(running)]:
                 waiting.remove(job)
-                running[pool.submit(_timed, job.fn, job.args)] = job
+                parent, child = ctx.Pipe(duplex=False)
+                proc = ctx.Process(target=_child, args=(child, job.fn, job.args), name=job.name)
+                proc.start()
+                child.close()
+                running[parent] = (job, proc)
             if not running:
                 raise ValueError(f"jobs waiting on each other: {[j.name for j in waiting]}")
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
-            for future in done:
-                job = running.pop(future)
+            for conn in multiprocessing.connection.wait(list(running)):
+                job, proc = running.pop(conn)
                 try:
-                    result, seconds = future.result()
-                except BaseException:
-                    waiting.clear()
-                    wait(running)
-                    raise
-                results[job.name] = result
+                    ok, value, seconds = conn.recv()
+                except EOFError:
+                    ok, value, seconds = False, None, 0.0
+                proc.join()
+                if not ok:
+                    raise value if value is not None else RuntimeError(
+                        f"job {job.name!r} died (exit code {proc.exitcode})")
+                results[job.name] = value
                 if on_done is not None:
-                    on_done(job, result, seconds)
+                    on_done(job, value, seconds)
+    finally:
+        for _, proc in running.values():
+            proc.terminate()
+        for _, proc in running.values():
+            proc.join()
     return results
