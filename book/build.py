@@ -292,7 +292,7 @@ def run_notebook(nb: Path, out: Path, book_params: dict) -> None:
     params = {k: v for k, v in book_params.items() if k in declared}
     out.parent.mkdir(parents=True, exist_ok=True)
     shown = " ".join(f"-p {k} {v}" for k, v in params.items())
-    log(f"papermill {nb.relative_to(ROOT)} -> {out.relative_to(ROOT) if out.is_relative_to(ROOT) else out} {shown}")
+    log(f"papermill {nb.relative_to(ROOT)} -> {out.relative_to(ROOT) if out.is_relative_to(ROOT) else out}")
     try:
         # the kernel's own log (its note on unencrypted local TCP) is not the reader's concern
         pm.execute_notebook(str(nb), str(out), parameters=params, cwd=str(out.parent),
