@@ -3,9 +3,10 @@
 A book build tracks the same videos from several pages (the appearance model's accuracy, the
 per-video page, Table 1's second takes); :func:`track_video` and :func:`track_take` keep what
 they compute in a folder, under a key hashing every input that decides it: the bytes of the
-video and of every annotation file, the settings, and the source of the ``replicate`` package
-itself (a change to the code rebuilds the entry). A later call with the same inputs loads the
-entry instead of tracking again; a changed video, annotation, setting or code misses it.
+video and of every annotation file, the settings, the source of the modules that track
+(:data:`TRACKING_SOURCES`) and the versions of numpy and OpenCV. A later call with the same
+inputs loads the entry instead of tracking again; a changed video, annotation, setting, code or
+library misses it.
 
 Entries are ``KEY.npz`` archives written atomically (:func:`replicate.io.save_model`, no pickle).
 The first call returns what it loads back from the entry it wrote, so that a build that computes
@@ -82,18 +83,28 @@ def _annotations_digest(annotations, index_base: int) -> str:
     return h.hexdigest()
 
 
+#: The package's sources that decide a model or a trajectory (the AAM and what it imports, the
+#: tracking in ``pipeline.py``, this module): a change to any of them rebuilds the entries.
+TRACKING_SOURCES = ("aam", "errors.py", "io.py", "landmarks.py", "mesh.py", "pca.py", "procrustes.py",
+                    "video.py", "pipeline.py", "tracking_cache.py")
+
+
 @functools.lru_cache(maxsize=None)
 def code_digest() -> str:
-    """SHA-256 of the source of every module of the installed ``replicate`` package."""
+    """SHA-256 of the installed ``replicate`` package's :data:`TRACKING_SOURCES`."""
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
+    for path in sorted(p for name in TRACKING_SOURCES for p in ([root / name] if name.endswith(".py")
+                                                                else (root / name).rglob("*.py"))):
         h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
 
 
 def _key(**parts) -> str:
-    return hashlib.sha256(json.dumps({**parts, "code": code_digest()}, sort_keys=True).encode()).hexdigest()
+    import cv2
+
+    parts.update(code=code_digest(), numpy=np.__version__, opencv=cv2.__version__)
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
 
 
 @contextmanager
