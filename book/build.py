@@ -416,6 +416,9 @@ def main(argv=None) -> int:
             check_toc(notebooks)
         with stage(f"track (every AAM and trajectory, {workers} workers)"):
             started = time.time()
+            # imported once here: the jobs' forked processes inherit it instead of importing it each
+            import replicate.tracking_cache  # noqa: F401
+
             run_jobs(tracking_jobs(data_dir, clips, out / "cache"), workers,
                      on_done=lambda job, _, sec: log(f"{job.name} ({sec:.1f} s)"))
             from replicate.tracking_cache import prune

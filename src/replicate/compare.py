@@ -8,6 +8,8 @@ done for speeds ``y_k - y_{k-1}``; together these are one row of the paper's Tab
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -178,27 +180,47 @@ def _codes(X: np.ndarray, edges: list[np.ndarray]) -> np.ndarray:
     return codes
 
 
+#: How many reference sets :func:`_reference` keeps: a per-video run scores dozens of generated
+#: trajectories against the same few references (training and held-out, positions and speeds).
+KEPT_REFERENCES = 8
+_references: OrderedDict = OrderedDict()
+
+
+def _reference(R: np.ndarray, pairs: str) -> tuple:
+    """The grid of the reference ``R`` and its occupied cells, computed once per reference:
+    ``(I, J, edges, n_bins, offset, cells, counts)``."""
+    key = (hashlib.sha256(np.ascontiguousarray(R).tobytes()).hexdigest(), R.shape, R.dtype.str, pairs)
+    if key in _references:
+        _references.move_to_end(key)
+        return _references[key]
+    I, J = _pair_indices(R.shape[1], pairs)
+    edges = bin_edges(R)
+    n_bins = np.array([len(e) + 1 for e in edges])        # n_j in range + 2 overflow
+    size = n_bins[I] * n_bins[J]
+    offset = np.cumsum(size) - size
+    grid = (I, J, edges, n_bins, offset)
+    _references[key] = grid + np.unique(_cells(R, *grid), return_counts=True)
+    while len(_references) > KEPT_REFERENCES:
+        _references.popitem(last=False)
+    return _references[key]
+
+
+def _cells(X: np.ndarray, I, J, edges, n_bins, offset) -> np.ndarray:
+    """One integer per (point, pair): the pair's flat 2-D bin, offset so pairs never collide."""
+    c = _codes(X, edges)
+    return c[:, I] * n_bins[J] + c[:, J] + offset
+
+
 def _overlap(R: np.ndarray, G: np.ndarray, pairs: str) -> Overlap:
     d = R.shape[1]
     if G.shape[1] != d:
         raise InputError(f"generated has d={G.shape[1]} dimensions but reference has d={d}; "
                          f"both must describe the same parameters")
-    I, J = _pair_indices(d, pairs)
-    edges = bin_edges(R)
-    n_bins = np.array([len(e) + 1 for e in edges])        # n_j in range + 2 overflow
-    size = n_bins[I] * n_bins[J]
-    offset = np.cumsum(size) - size
-
-    def keys(X):
-        # one integer per (point, pair): the pair's flat 2-D bin, offset so pairs never collide
-        c = _codes(X, edges)
-        return c[:, I] * n_bins[J] + c[:, J] + offset
-
+    I, J, edges, n_bins, offset, ref_keys, ref_counts = _reference(R, pairs)
     # only cells both sets occupy contribute to sum sqrt(p q), so count cells sparsely (no grid
     # is allocated); the counts are divided by all points, so generated points in cells the
     # reference leaves empty, the overflow bins included, lower the overlap
-    ref_keys, ref_counts = np.unique(keys(R), return_counts=True)
-    gen_keys, gen_counts = np.unique(keys(G), return_counts=True)
+    gen_keys, gen_counts = np.unique(_cells(G, I, J, edges, n_bins, offset), return_counts=True)
     common, r, g = np.intersect1d(ref_keys, gen_keys, assume_unique=True, return_indices=True)
     weights = np.sqrt(ref_counts[r] / len(R) * (gen_counts[g] / len(G)))
     pair_of_cell = np.searchsorted(offset, common, side="right") - 1
