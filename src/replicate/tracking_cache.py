@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .aam import AAMFitter, AAMTracker, TrackResult
+from .aam import AAMFitter, TrackResult
 from .io import read_archive, save_model
 
 __all__ = ["Tracked", "build_model", "track", "track_video", "track_take", "accuracy_between_annotations",
