@@ -72,26 +72,44 @@ def tasks_done(out: Path) -> dict:
     return {p.parent: p.stat().st_mtime_ns for p in (out / "tasks").glob(f"*/*/{MARKER}")}
 
 
-def test_same_results_as_evaluate_run_serially(inputs, baseline):
-    from replicate import evaluation, pipeline
+#: Every good video tracked and evaluated serially, printed as one JSON object keyed "NAME SETTING".
+SERIAL = """
+import json, sys
+from pathlib import Path
+from replicate import evaluation, pipeline
 
+root, results = Path(sys.argv[1]), {}
+for name in sys.argv[2:]:
+    _, tracked, fps = pipeline.track_video(root / name / "video.mp4", root / f"{name}-annotations")
+    for n_groups, label in ((None, "n_groups=auto junction=smooth"), (3, "n_groups=3 junction=smooth")):
+        results[f"{name} {label}"] = evaluation.evaluate(tracked.c, fps, n_seeds=2, seed=0, n_groups=n_groups)[0]
+print(json.dumps(results, cls=pipeline._Encoder))
+"""
+
+
+def test_same_results_as_evaluate_run_serially(inputs, baseline):
+    import dask
+
+    # serially, in the environment Dask starts its workers in (one BLAS thread): OpenBLAS's last
+    # bits depend on its thread count, so a process with more threads tracks differently
+    env = {**os.environ, **{k: str(v) for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()}}
+    serial = json.loads(subprocess.run([sys.executable, "-c", SERIAL, str(inputs), *VIDEOS], env=env,
+                                       capture_output=True, text=True, check=True).stdout)
     results = {}
     for p in (baseline.out / "tasks" / "setting").glob(f"*/results.json"):
         r = json.loads(p.read_text())
-        results[r.pop("video"), r.pop("setting")] = r
+        results[f"{r.pop('video')} {r.pop('setting')}"] = r
     assert len(results) == 4                          # the good videos x 2 settings; the bad one failed
-    for name in VIDEOS:
-        _, tracked, fps = pipeline.track_video(inputs / name / "video.mp4", inputs / f"{name}-annotations")
-        for n_groups, label in ((None, "n_groups=auto junction=smooth"), (3, "n_groups=3 junction=smooth")):
-            serial, _, _ = evaluation.evaluate(tracked.c, fps, n_seeds=2, seed=0, n_groups=n_groups)
-            swept = results[name, label]
-            serial.pop("timings"), swept.pop("timings")
-            assert json.dumps(swept) == json.dumps(json.loads(json.dumps(serial, cls=pipeline._Encoder)))
-            rows = baseline.table[(baseline.table.video == name) & (baseline.table.setting == label)]
-            for side in ("training", "heldout"):
-                for kind in ("position", "speed"):
-                    got = rows[(rows.generator == "ours") & (rows.measure == kind)].sort_values("seed")[side]
-                    assert got.tolist() == serial["scores"][side]["ours"][kind]["mu_seeds"]
+    assert results.keys() == serial.keys()
+    for place, swept in results.items():
+        swept.pop("timings"), serial[place].pop("timings")
+        assert json.dumps(swept) == json.dumps(serial[place])
+        name, label = place.split(" ", 1)
+        rows = baseline.table[(baseline.table.video == name) & (baseline.table.setting == label)]
+        for side in ("training", "heldout"):
+            for kind in ("position", "speed"):
+                got = rows[(rows.generator == "ours") & (rows.measure == kind)].sort_values("seed")[side]
+                assert got.tolist() == serial[place]["scores"][side]["ours"][kind]["mu_seeds"]
 
 
 def test_table_is_tidy_and_written(baseline):
