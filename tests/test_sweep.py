@@ -182,6 +182,21 @@ def test_interrupted_sweep_resumes_without_recomputing(inputs, baseline, tmp_pat
     pd.testing.assert_frame_equal(outcome.table, baseline.table)
 
 
+def test_local_workers_start_with_the_package_imported():
+    """Forked from a forkserver that imported the package, until its source changes: then spawned."""
+    import sys as worker_sys
+    from replicate import sweep
+
+    def imported():
+        return "replicate.evaluation" in worker_sys.modules
+
+    code = sweep.code_version()
+    with sweep._connect(None, 1, code) as client:
+        assert list(client.run(imported).values()) == [True]
+    with sweep._connect(None, 1, code + "-edited") as client:
+        assert list(client.run(imported).values()) == [False]
+
+
 def test_bad_sweep_files_are_refused_in_one_line(inputs, tmp_path):
     cases = {"[grid]\nwidth = [1]\n[[videos]]\nname='A'\nvideo='A/video.mp4'\nannotations='A-annotations'\n":
              "grid.width is not a parameter",

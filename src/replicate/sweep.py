@@ -28,8 +28,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing
 import os
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -374,14 +376,52 @@ class SweepOutcome:
     dashboard: str | None
 
 
-def _client(scheduler: str | None, workers: int | None):
+#: What the local cluster's forkserver imports once, so that every worker process it forks starts
+#: with the task functions and their libraries loaded (a spawned worker imports them anew).
+_PRELOAD = ["distributed", __name__]
+#: The :func:`code_version` that this process's forkserver imported, once it is set up.
+_forkserver_code: str | None = None
+
+
+def _start_method(code: str) -> str:
+    """How the local cluster starts its workers: ``"forkserver"``, or ``"spawn"`` when the package's
+    source has changed since this process's forkserver imported it (its workers would run the old
+    code under the new code's task keys)."""
+    global _forkserver_code
+    from distributed.utils import get_mp_context
+
+    if _forkserver_code is None:
+        import dask
+
+        with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+            get_mp_context()          # Dask sets its forkserver preload the first time; ours replaces it
+        multiprocessing.get_context("forkserver").set_forkserver_preload(_PRELOAD)
+        _forkserver_code = code
+    return "forkserver" if code == _forkserver_code else "spawn"
+
+
+@contextmanager
+def _connect(scheduler: str | None, workers: int | None, code: str):
+    """A client of the scheduler at ``scheduler``, or of a new ``LocalCluster`` closed on exit.
+
+    The local workers are forked from a forkserver that has imported the package
+    (:func:`_start_method`), not spawned: each spawned worker starts Python and imports Dask,
+    NumPy, SciPy and the package anew, seconds of CPU before its first task, paid by every
+    cluster and taken from the other workers' cores. The forkserver is single-threaded, so
+    forking it is safe; it outlives the cluster and serves the next sweep of the same process.
+    """
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler), None
-    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                           dashboard_address=":0")
-    return Client(cluster), cluster
+        with Client(scheduler) as client:
+            yield client
+        return
+    # the setting must hold while the cluster lives: a nanny restarting a killed worker reads it
+    with dask.config.set({"distributed.worker.multiprocessing-method": _start_method(code)}), \
+            LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                         dashboard_address=":0") as cluster, Client(cluster) as client:
+        yield client
 
 
 def _dashboard(client) -> str | None:
@@ -404,7 +444,8 @@ def run_sweep(sweep: Sweep, out=None, *, scheduler: str | None = None, workers: 
         finished tasks are reused.
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://host:8786``); default: a ``LocalCluster``
-        of ``workers`` single-threaded worker processes.
+        of ``workers`` single-threaded worker processes, forked from a forkserver that has
+        imported the package.
     workers : int, optional
         For the local cluster; default the machine's cores.
     progress : bool
@@ -448,8 +489,7 @@ def run_sweep(sweep: Sweep, out=None, *, scheduler: str | None = None, workers: 
     futures = {}
     dashboard = None
     if todo:
-        client, cluster = _client(scheduler, workers)
-        try:
+        with _connect(scheduler, workers, code) as client:
             dashboard = _dashboard(client)
             if dashboard:
                 log(f"Dask dashboard: {dashboard}")
@@ -481,10 +521,6 @@ def run_sweep(sweep: Sweep, out=None, *, scheduler: str | None = None, workers: 
                     if not _done(out, *tk):
                         failures[tk] = _failure(tk, fut)
                     bar.update()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
     else:
         failures = {}
     table, summary = _tables(sweep, tasks, out, failures)
