@@ -422,9 +422,10 @@ class _Encoder(json.JSONEncoder):
         return super().default(o)
 
 
-def write_results(path, results: dict) -> None:
-    """Write a results dict as JSON atomically (numpy values converted)."""
-    write_text_atomic(path, json.dumps(results, indent=1, cls=_Encoder))
+def write_results(path, results: dict, *, indent: int | None = 1) -> None:
+    """Write a results dict as JSON atomically (numpy values converted); ``indent=None`` writes
+    it on one line, through the json module's C encoder (several times faster for large dicts)."""
+    write_text_atomic(path, json.dumps(results, indent=indent, cls=_Encoder))
 
 
 def significance(ours, ar2) -> float:

@@ -326,10 +326,11 @@ def seed_task(root, task: Task, track, fitted, pairs: str, junction: str):
                              pairs=pairs, junction=junction)
         record["seconds"] = time.perf_counter() - t
         write_npz_atomic(tmp / "modes.npz", record["modes"])
+        # on one line: the indenting encoder took ~7% of a seed task (thousands of per-pair overlaps)
         write_results(tmp / "record.json", {"video": task.video, "setting": task.setting, "seed": task.seed,
                                           "scores": _overlaps_to_json(record["scores"]),
                                           "measures": record["measures"], "drawn": record["drawn"].tolist(),
-                                          "seconds": record["seconds"]})
+                                          "seconds": record["seconds"]}, indent=None)
         return record
     return _stage(root, task, compute, _load_seed, (track, fitted))
 
