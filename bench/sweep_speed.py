@@ -7,10 +7,24 @@ missing, as `make data` does) x the book's sensitivity grid (K in auto, 4, 12, 2
 runs on 1 and 2 workers start from output folders holding only those two track tasks, so they
 time the grid: every fit, seed and setting task.
 
+Two timings of the grid, each on 1 and on 2 workers:
+
+- in this process (the target's; the definition is unchanged): ``run_sweep`` from the call to
+  its return, starting and closing its own ``LocalCluster`` (cluster start, the grid, the
+  tables). The workers are forked from the forkserver that the first (tracking) sweep started,
+  which has imported the package; so, as in any process running more than one sweep, neither
+  run pays the workers' imports, which a fresh process pays once (the cold timings include it);
+- cold: ``python -m replicate.cli sweep`` in a new process each, from its start to its exit
+  (Python and the package imported, the forkserver started, the cluster, the tables).
+
+Beside each wall time, the CPU seconds of this process (client and scheduler) and of the
+workers, so that a run on a shared machine can be read: other processes on the same cores
+lower the speed-up, not the CPU seconds.
+
     .venv/bin/python bench/sweep_speed.py [--seeds 3] [--keep DIR]
 
-Targets: speed-up of 2 workers over 1 >= 1.7. The machine's load average is printed beside it:
-other processes on the same cores lower the speed-up.
+Targets: speed-up of 2 workers over 1 >= 1.7 (in this process). The machine's load average is
+printed beside it.
 """
 
 from __future__ import annotations
@@ -19,6 +33,7 @@ import argparse
 import json
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -75,9 +90,28 @@ def overhead_per_task(workers: int = 2, n: int = 500) -> float:
         return (time.perf_counter() - t) / n
 
 
+def cpu_seconds() -> tuple[float, float]:
+    """CPU seconds so far of this process, and of its children with what they have reaped (the
+    forkserver reaps the workers it forked)."""
+    import psutil
+
+    own = os.times()
+    kids = [p.cpu_times() for p in psutil.Process().children()]
+    return (own.user + own.system, own.children_user + own.children_system
+            + sum(t.user + t.system + t.children_user + t.children_system for t in kids))
+
+
+def fresh(out: Path, tracked: Path) -> None:
+    """``out``: an earlier sweep's folder holding only ``tracked``'s track tasks."""
+    from replicate.outputs import MARKER
+
+    shutil.rmtree(out, ignore_errors=True)
+    shutil.copytree(tracked / "tasks" / "track", out / "tasks" / "track")
+    shutil.copy2(tracked / MARKER, out / MARKER)
+
+
 def main(argv=None) -> int:
     from data_synth.generate import render_sequence
-    from replicate.outputs import MARKER
     from replicate.sweep import run_sweep
     from replicate.sweepfile import read_sweep
 
@@ -98,20 +132,33 @@ def main(argv=None) -> int:
     wall, outs = {}, {}
     for workers in (1, 2):
         out = tmp / f"workers{workers}"
-        shutil.rmtree(out, ignore_errors=True)
-        shutil.copytree(tmp / "tracked" / "tasks" / "track", out / "tasks" / "track")
-        shutil.copy2(tmp / "tracked" / MARKER, out / MARKER)          # an earlier sweep's folder
+        fresh(out, tmp / "tracked")
         load = os.getloadavg()[0]
+        cpu = cpu_seconds()
         t = time.perf_counter()
         outcome = run_sweep(read_sweep(spec, out=out), workers=workers, progress=False)
         wall[workers] = time.perf_counter() - t
+        own, kids = (b - a for a, b in zip(cpu, cpu_seconds()))
         outs[workers] = outcome
         print(f"{workers} worker(s): {wall[workers]:.1f} s for {sum(outcome.computed.values())} tasks "
-              f"({outcome.errors} error rows; load average before {load:.1f})")
+              f"({outcome.errors} error rows); CPU: this process {own:.1f} s, workers {kids:.1f} s "
+              f"(load average before {load:.1f}, after {os.getloadavg()[0]:.1f})")
     assert outs[1].table.equals(outs[2].table), "the two sweeps' tables differ"
     speedup = wall[1] / wall[2]
     print(f"speed-up, 2 workers against 1: {speedup:.2f}x (target >= {TARGET_SPEEDUP}): "
           f"{'PASS' if speedup >= TARGET_SPEEDUP else 'MISS'}")
+    cold = {}
+    for workers in (1, 2):
+        out = tmp / f"cold{workers}"
+        fresh(out, tmp / "tracked")
+        load = os.getloadavg()[0]
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "replicate.cli", "sweep", str(spec), "--out", str(out),
+                        "--workers", str(workers), "--quiet"], check=True, capture_output=True)
+        cold[workers] = time.perf_counter() - t
+        print(f"cold, replicate sweep in a new process on {workers} worker(s): {cold[workers]:.1f} s "
+              f"(load average before {load:.1f}, after {os.getloadavg()[0]:.1f})")
+    print(f"cold speed-up, 2 workers against 1: {cold[1] / cold[2]:.2f}x")
     overhead = overhead_per_task()
     print(f"scheduler overhead per task (500 no-op tasks on 2 workers): {overhead * 1e3:.2f} ms")
 
