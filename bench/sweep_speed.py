@@ -112,7 +112,7 @@ def fresh(out: Path, tracked: Path) -> None:
 
 def main(argv=None) -> int:
     from data_synth.generate import render_sequence
-    from replicate.sweep import run_sweep
+    from replicate.sweep import _connect, code_version, run_sweep
     from replicate.sweepfile import read_sweep
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -129,6 +129,9 @@ def main(argv=None) -> int:
     tracked = run_sweep(read_sweep(spec, out=tmp / "tracked"), workers=2, progress=False)
     print(f"tracking V1 and V2 (and their second takes) on 2 workers: {time.perf_counter() - t:.1f} s, "
           f"{tracked.computed['track']} track tasks")
+    if not tracked.computed["track"]:          # tracked already (--keep): start the forkserver as tracking would
+        with _connect(None, 1, code_version()):
+            pass
     wall, outs = {}, {}
     for workers in (1, 2):
         out = tmp / f"workers{workers}"
