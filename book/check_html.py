@@ -83,6 +83,25 @@ class _Remote(html.parser.HTMLParser):
             self.urls.append(f"<{tag}> {url}")
 
 
+def _load(chromium: str, html_dir: Path, pages: list[str]) -> list[dict] | None:
+    """Load ``pages`` (relative to ``html_dir``) in the harness in one headless chromium: one
+    report per page, or None if the harness did not finish."""
+    harness = html_dir / "_browser_check.html"
+    harness.write_text(HARNESS % json.dumps(pages))
+    try:
+        with tempfile.TemporaryDirectory() as profile:
+            out = subprocess.run(
+                [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--allow-file-access-from-files", "--autoplay-policy=no-user-gesture-required",
+                 f"--user-data-dir={profile}", "--virtual-time-budget=120000", "--dump-dom", harness.as_uri()],
+                capture_output=True, text=True, timeout=300).stdout
+    finally:
+        harness.unlink(missing_ok=True)
+    found = re.search(r'<pre id="out">(.*?)</pre>', out, re.S)
+    return json.loads(html.unescape(found.group(1))) if found and found.group(1).startswith("[") else None
+
+
 def check(html_dir: Path) -> list[str]:
     """Problems found in the built book (empty if none)."""
     pages = sorted(p.relative_to(html_dir).as_posix() for p in html_dir.rglob("*.html")
@@ -99,22 +118,17 @@ def check(html_dir: Path) -> list[str]:
             return problems + ["chromium is not installed, so no page was loaded (apt-get install chromium)"]
         print("[check] chromium not installed (apt-get install chromium): browser check skipped", file=sys.stderr)
         return problems
-    harness = html_dir / "_browser_check.html"
-    harness.write_text(HARNESS % json.dumps(pages))
-    try:
-        with tempfile.TemporaryDirectory() as profile:
-            out = subprocess.run(
-                [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                 "--allow-file-access-from-files", "--autoplay-policy=no-user-gesture-required",
-                 f"--user-data-dir={profile}", "--virtual-time-budget=120000", "--dump-dom", harness.as_uri()],
-                capture_output=True, text=True, timeout=300).stdout
-    finally:
-        harness.unlink(missing_ok=True)
-    found = re.search(r'<pre id="out">(.*?)</pre>', out, re.S)
-    if not found or not found.group(1).startswith("["):
+    reports = _load(chromium, html_dir, pages)
+    if reports is None:
         return problems + ["the browser harness did not finish (chromium printed no report)"]
-    for r in json.loads(html.unescape(found.group(1))):
+    # a browser's first start can take longer to open its media stack than the harness's
+    # (virtual) wait: pages whose videos read no metadata get one more load in a fresh browser
+    again = [r["page"] for r in reports if r["bad_videos"]]
+    if again:
+        print(f"[check] loading {len(again)} page(s) again whose videos read no metadata", file=sys.stderr)
+        retried = {r["page"]: r for r in _load(chromium, html_dir, again) or []}
+        reports = [retried.get(r["page"], r) for r in reports]
+    for r in reports:
         problems += [f"{r['page']}: image did not load: {s}" for s in r["bad_images"]]
         problems += [f"{r['page']}: video did not load: {s}" for s in r["bad_videos"]]
         problems += [f"{r['page']}: fetched from the network: {s}" for s in r["remote"]]
