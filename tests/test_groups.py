@@ -22,12 +22,23 @@ def test_recovers_a_known_gaussian():
     model = GroupModel(n_components=None).fit(X)
     assert model.n_members_ == 3000 and model.pca_.n_components_ == 3
     np.testing.assert_allclose(model.mean_, X.mean(axis=0))
-    np.testing.assert_allclose(model.b_var_, model.pca_.variances_, rtol=1e-9)
+    # the members' mean square: (n - 1) / n of the PCA's unbiased variances
+    np.testing.assert_allclose(model.b_var_, model.pca_.variances_ * 2999 / 3000, rtol=1e-9)
     samples = model.sample(20000, rng=1)
     assert samples.shape == (20000, 20)
     np.testing.assert_allclose(samples.mean(axis=0), mean, atol=0.15)
     err = np.linalg.norm(np.cov(samples.T) - cov) / np.linalg.norm(cov)
     assert err < 0.08
+
+
+def test_a_small_group_draws_with_its_members_spread():
+    """Five members: the draws' mean square about the mean, per coordinate, is the members' own
+    (the maximum-likelihood variance), not the unbiased estimate's 5/4 of it."""
+    X, _, _ = low_rank_gaussian(5, seed=3)
+    model = GroupModel(n_components=None).fit(X)
+    drawn = model.sample(40000, rng=0)
+    ratio = ((drawn - X.mean(axis=0)) ** 2).mean(axis=0).sum() / ((X - X.mean(axis=0)) ** 2).mean(axis=0).sum()
+    assert ratio == pytest.approx(1.0, abs=0.03)
 
 
 def test_default_keeps_95_percent_of_the_variance():

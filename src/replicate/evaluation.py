@@ -29,8 +29,8 @@ from .compare import Overlap
 from .errors import InputError
 from .pipeline import MODELS, fit_models, generate, score, significance
 
-__all__ = ["evaluate", "fit", "run_seed", "assemble", "Fitted", "miss_probabilities", "TRAIN_SHARE", "KINDS", "RARE",
-           "DISPERSION_MODES"]
+__all__ = ["evaluate", "fit", "run_seed", "assemble", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
+           "KINDS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES"]
 
 #: Share of the frames the models are trained on, for held-out scores without a second take.
 TRAIN_SHARE = 0.6
@@ -39,6 +39,23 @@ KINDS = ("position", "speed")
 RARE = 0.05
 #: Modes of the generated trajectories whose spread is compared with the training's (``dispersion``).
 DISPERSION_MODES = 6
+#: Generated frames per generator that the default number of seeds reaches (:func:`default_n_seeds`).
+MIN_GENERATED_FRAMES = 6000
+
+
+def default_n_seeds(n_frames: int) -> int:
+    """Seeds, between 5 and 20, for at least :data:`MIN_GENERATED_FRAMES` generated frames.
+
+    A short video's scores vary more from seed to seed: on V1 (317 frames), the held-out
+    position of ours moved by ±0.011 (standard error of a 5-seed mean), more than the
+    differences the claims compare, and the acceleration power above 5 Hz by ±0.14.
+
+    Examples
+    --------
+    >>> default_n_seeds(317), default_n_seeds(1069), default_n_seeds(20000)
+    (19, 6, 5)
+    """
+    return int(np.clip(-(-MIN_GENERATED_FRAMES // max(int(n_frames), 1)), 5, 20))
 
 
 def miss_probabilities(vlmm, n_labels: int, n_sequences: int = 200, rng=None) -> np.ndarray:
@@ -190,7 +207,7 @@ def _measures(gen: dict, Y: np.ndarray, fps: float) -> dict:
     return out
 
 
-def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, n_seeds: int = 5,
+def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, n_seeds: int | None = None,
              seed: int = 0, pairs: str = "upper", junction: str = "smooth", train_share: float = TRAIN_SHARE,
              **behaviour_params) -> tuple[dict, dict, dict]:
     """Fit, generate and score every generator on one trajectory, on training and held-out data.
@@ -203,8 +220,9 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
     reference : (n_reference, d) ndarray, optional
         A second take of the same behaviour in the same model's parameters; without it the
         held-out data are the last ``1 - train_share`` of ``Y``.
-    n_seeds : int
-        Generated trajectories per generator (seeds ``seed, seed + 1, ...``).
+    n_seeds : int, optional
+        Generated trajectories per generator (seeds ``seed, seed + 1, ...``); default
+        :func:`default_n_seeds` of the trajectory's length.
     seed : int
     pairs : {"upper", "all"}
         Dimension pairs of the overlaps (:func:`replicate.compare.compare`).
@@ -260,6 +278,7 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
         The first seed's trajectories of every generator (:func:`replicate.pipeline.generate`).
     """
     fitted = fit(Y, fps, reference=reference, train_share=train_share, **behaviour_params)
+    n_seeds = default_n_seeds(len(Y)) if n_seeds is None else n_seeds
     t = time.perf_counter()
     records, first = [], None
     for k in range(n_seeds):

@@ -34,7 +34,8 @@ class GroupModel(RequiresFit):
     b_mean_ : (n_modes,) ndarray
         Mean of the members' parameters (0 up to rounding, since the PCA is centred).
     b_var_ : (n_modes,) ndarray
-        Variance of the members' parameters (``ddof=1``).
+        Variance of the members' parameters, their mean square (``ddof=0``): a group of ``n``
+        members draws with ``(n - 1) / n`` of the PCA's ``variances_``.
     start_residual_var_ : float
         Mean squared error, per coordinate, of the members' first points as the kept modes
         reproduce them: the noise ``σ²`` of conditioning on a start (:meth:`sample`).
@@ -64,7 +65,11 @@ class GroupModel(RequiresFit):
         self.pca_ = PCA(self.n_components).fit(X)
         b = self.pca_.transform(X)
         self.b_mean_ = b.mean(axis=0)
-        self.b_var_ = b.var(axis=0, ddof=1) if len(X) > 1 else np.zeros(0)
+        # the members' own (maximum-likelihood) variance, so that drawn pieces spread as the
+        # members do: with the 2-20 members of the book's groups, ddof=1 spread V1's mode 5 and
+        # cap13_edit2's first two 1.1-1.2 times as wide as the training data, and scored lower
+        # held out on four of the five videos (the 20000-frame dialog's large groups: equal)
+        self.b_var_ = b.var(axis=0) if len(X) > 1 else np.zeros(0)
         self.n_members_ = len(X)
         # what the kept modes miss of the first points, per coordinate; floored so that the
         # posterior is defined when the modes reproduce the members exactly
