@@ -24,6 +24,16 @@ SCENARIOS := no expressions dialog
 DATA_DIR  := data/synth
 PYTEST_ARGS ?=
 
+# One instruction set for the numerics on every x86 machine with AVX2: OpenBLAS's Haswell kernels
+# and numpy without its AVX-512 loops. The tracker amplifies last-bit differences: V1's trajectory
+# moved by up to 5.5 (of a range of 30) when numpy, OpenBLAS and OpenCV were held to SSE on an AVX2
+# machine, and tests/expected/table1.json recorded on one CPU failed on another (V1's jitter 1.38
+# against 1.19). An AVX2 machine computes the same with and without these pins.
+ifneq ($(shell grep -m1 -ow avx2 /proc/cpuinfo 2>/dev/null),)
+export OPENBLAS_CORETYPE := Haswell
+export NPY_DISABLE_CPU_FEATURES := AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR
+endif
+
 # Prints "[time] LABEL: N.N s" after running the rest of the line.
 # (Commas inside the command must be hidden in a variable: $(call) splits its arguments on them.)
 timed = t0=$$(date +%s%N); $(2); rc=$$?; dt=$$(( ($$(date +%s%N) - t0) / 100000000 )); \
