@@ -75,17 +75,6 @@ def test_every_group_the_vlmm_expects_is_visited(results):
 #: Issue 10's targets for every video: acceleration power above 5 Hz against the training's,
 #: junction/within step ratio, per-mode spread of the first six modes against the training's.
 JITTER, JUNCTION, DISPERSION = (0.7, 1.3), 1.3, (0.85, 1.15)
-#: Targets still missed at the CI sizes (measured with `make expected`; the book's
-#: Interpretations page shows the paper-size values). Strict: a miss that turns into a pass
-#: fails, so that the target is then asserted outright.
-MISSES = {
-    ("no", "jitter"): "V1 shakes: 1.38 times the data's power above 5 Hz (1.92 before smooth junctions)",
-    ("no", "dispersion"): "V1 modes 3 and 5 spread 1.19 and 1.20 times the training's (its second "
-                          "take: 0.69-1.09 of it)",
-    ("no", "residual position"): "V1: 0.712 with residuals against 0.719 without",
-    ("dialog", "junction"): "the 3000-frame dialog: 1.39 (its own steps into node frames: 1.49)",
-    ("dialog", "dispersion"): "the 3000-frame dialog's mode 5 spreads 1.18 times the training's",
-}
 
 
 def _claim(r, claim):
@@ -101,8 +90,6 @@ def _claim(r, claim):
 
 @pytest.mark.parametrize("video", ["no", "expressions", "dialog"])
 @pytest.mark.parametrize("claim", ["jitter", "junction", "dispersion", "residual position"])
-def test_issue_10_targets(results, request, video, claim):
+def test_issue_10_targets(results, video, claim):
     """Smooth junctions that shake no more than the data, spread as the data, and cost no position."""
-    if (video, claim) in MISSES:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=MISSES[video, claim]))
     assert _claim(results[video], claim), (video, claim)
