@@ -123,7 +123,7 @@ def pixel_maps(ids: np.ndarray, affines: np.ndarray, origin: tuple[int, int] = (
 
 def warp_mesh(src_image: np.ndarray, src_points: np.ndarray, dst_points: np.ndarray,
               triangles: np.ndarray, shape: tuple[int, int], order: np.ndarray | None = None,
-              interpolation: int = cv2.INTER_LINEAR) -> tuple[np.ndarray, np.ndarray]:
+              interpolation: int = cv2.INTER_LINEAR, origin: tuple[int, int] = (0, 0)) -> tuple[np.ndarray, np.ndarray]:
     """Warp an image piecewise-affinely from one placement of a mesh to another.
 
     Parameters
@@ -139,6 +139,9 @@ def warp_mesh(src_image: np.ndarray, src_points: np.ndarray, dst_points: np.ndar
         Triangles to draw, back to front (default: those with positive area at ``dst_points``).
     interpolation : int
         OpenCV interpolation flag.
+    origin : (int, int)
+        ``(x0, y0)`` of the destination's top-left pixel in the frame of ``dst_points``: a crop
+        of the frame, the same pixels as the frame's there.
 
     Returns
     -------
@@ -149,7 +152,7 @@ def warp_mesh(src_image: np.ndarray, src_points: np.ndarray, dst_points: np.ndar
     """
     if order is None:
         order = np.flatnonzero(signed_areas(dst_points, triangles) > 0)
-    ids = rasterise(dst_points, triangles, shape, order)
-    map_x, map_y = pixel_maps(ids, triangle_affines(dst_points, src_points, triangles))
+    ids = rasterise(dst_points, triangles, shape, order, origin=origin)
+    map_x, map_y = pixel_maps(ids, triangle_affines(dst_points, src_points, triangles), origin=origin)
     out = cv2.remap(src_image, map_x, map_y, interpolation, borderMode=cv2.BORDER_CONSTANT)
     return out, ids < len(triangles)

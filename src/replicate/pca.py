@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import RequiresFit
+from ._checks import RequiresFit, check_fitted
 from .errors import InputError
 
 __all__ = ["PCA"]
@@ -87,6 +87,33 @@ class PCA(RequiresFit):
         if int(n) < 0:
             raise InputError(f"n_components={n} must not be negative")
         return min(int(n), len(var))
+
+    def truncated(self, n_components: int | float) -> "PCA":
+        """What ``PCA(n_components).fit`` gives on the data this model was fitted to, from this
+        model fitted with every mode (``n_components=None``): the same modes, the first few.
+
+        One decomposition then serves many settings (:mod:`replicate.aam.capacity` tries several
+        kept variances on the same frames).
+
+        Parameters
+        ----------
+        n_components : int or float
+            As in the constructor.
+
+        Returns
+        -------
+        PCA
+            A new model; this one is unchanged.
+        """
+        check_fitted(self, "components_", self._fit_call)
+        if self.n_components is not None:
+            raise InputError(f"truncated() needs a PCA fitted with every mode (n_components=None), "
+                             f"not n_components={self.n_components}")
+        out = PCA(n_components)
+        out.mean_, out.total_variance_ = self.mean_, self.total_variance_
+        k = out._count(self.variances_)
+        out.components_, out.variances_ = self.components_[:k].copy(), self.variances_[:k].copy()
+        return out
 
     @property
     def n_components_(self) -> int:

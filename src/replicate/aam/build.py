@@ -8,7 +8,7 @@ from ..landmarks import annotation_files, read_annotation_folder
 from ..video import VideoReader
 from .capacity import DEFAULTS, CapacityResult, select_capacity
 from .fitter import AAMFitter
-from .model import AAM
+from .model import AAM, TrainingFrames
 from ..errors import InputError
 
 __all__ = ["build_from_annotations", "build_model"]
@@ -72,19 +72,21 @@ def build_model(images, shapes, names=None, capacity: str = "auto", progress: bo
     if capacity not in ("auto", "default"):
         raise InputError(f"capacity={capacity!r} must be 'auto' (validated on the annotated frames) or 'default'")
     explicit = {k: model_params[k] for k in DEFAULTS if k in model_params}
+    # the frames' checks, alignment and grey levels, once for the models built on all of them
+    frames = TrainingFrames(images, shapes, names, AAM(**model_params).smoothing)
     model = None
     if explicit:
         chosen, how = CapacityResult({**DEFAULTS, **explicit}, note="set explicitly"), "explicit"
     elif capacity == "auto":
         # the model's checks of the frames and their files, on every frame, before validation;
         # the model built is the one kept when the defaults win
-        checked = AAM(**model_params).fit(images, shapes, names=names)
+        checked = AAM(**model_params).fit_frames(frames)
         chosen = select_capacity(images, shapes, names, progress=progress)
         how = "validated" if chosen.note is None else "default"
         model = checked if chosen.settings == DEFAULTS else None
     else:
         chosen, how = CapacityResult(dict(DEFAULTS), note="capacity='default'"), "default"
     if model is None:
-        model = AAM(**{**model_params, **chosen.settings}).fit(images, shapes, names=names)
+        model = AAM(**{**model_params, **chosen.settings}).fit_frames(frames)
     model.capacity_ = {"how": how, **chosen.to_dict()}
-    return AAMFitter(model).train(images, shapes)
+    return AAMFitter(model).train(frames.grey, frames.shapes, prepared=True)

@@ -17,7 +17,7 @@ import numpy as np
 from ..procrustes import align_similarity, apply_similarity, invert_similarity
 from .evaluate import landmark_errors
 from .fitter import AAMFitter
-from .model import AAM
+from .model import AAM, TrainingFrames
 
 __all__ = ["CapacityResult", "select_capacity", "shape_floor", "describe", "curve_row", "DEFAULTS", "MIN_FRAMES", "COST_BUDGET"]
 
@@ -135,16 +135,16 @@ def _displaced_starts(model: AAM, shapes: np.ndarray) -> list[np.ndarray]:
     return starts
 
 
-def _evaluate(settings: dict, train, heldout) -> dict:
-    """Build with ``settings`` on ``train`` (images, shapes, names), fit ``heldout`` (images,
-    shapes) from displaced starts."""
-    images, shapes, names = train
-    model = AAM(**settings).fit(images, shapes, names)
-    pick = np.unique(np.linspace(0, len(images) - 1, min(TRAIN_FRAMES, len(images))).round().astype(int))
-    fitter = AAMFitter(model).train([images[i] for i in pick], shapes[pick])
-    h_images, h_shapes = heldout
-    fitted = [fitter.search(model.prepare(image), np.zeros(model.n_params), T0).shape
-              for image, T0 in zip(h_images, _displaced_starts(model, h_shapes))]
+def _evaluate(settings: dict, train: TrainingFrames, heldout) -> dict:
+    """Build with ``settings`` on ``train``, fit ``heldout`` (grey frames as :meth:`AAM.prepare`
+    returns them, shapes) from displaced starts."""
+    model = AAM(**settings).fit_frames(train, colour=False)
+    n = len(train.shapes)
+    pick = np.unique(np.linspace(0, n - 1, min(TRAIN_FRAMES, n)).round().astype(int))
+    fitter = AAMFitter(model).train([train.grey[i] for i in pick], train.shapes[pick], prepared=True)
+    h_grey, h_shapes = heldout
+    fitted = [fitter.search(grey, np.zeros(model.n_params), T0).shape
+              for grey, T0 in zip(h_grey, _displaced_starts(model, h_shapes))]
     err = landmark_errors(np.stack(fitted), h_shapes)
     return {**settings, "shape_modes": model.shape_pca_.n_components_, "n_params": model.n_params,
             "error_mean": float(err.mean()), "error_p95": float(np.percentile(err, 95)),
@@ -192,8 +192,13 @@ def select_capacity(images, shapes, names=None, progress: bool = False) -> Capac
     held = np.zeros(n, bool)
     held[2::5] = True
     names = [f"training image {i}" for i in range(n)] if names is None else list(names)
-    train = ([images[i] for i in np.flatnonzero(~held)], shapes[~held], [names[i] for i in np.flatnonzero(~held)])
-    heldout = ([images[i] for i in np.flatnonzero(held)], shapes[held])
+    # what every candidate shares is computed once: the training frames' alignment, grey levels
+    # and decompositions (per texture sample count), the held-out frames' grey levels
+    # (the candidates keep the AAM's default smoothing)
+    prepare = AAM().prepare
+    train = TrainingFrames([images[i] for i in np.flatnonzero(~held)], shapes[~held],
+                           [names[i] for i in np.flatnonzero(~held)], smoothing=AAM().smoothing)
+    heldout = ([prepare(images[i]) for i in np.flatnonzero(held)], shapes[held])
     rows: dict[tuple, dict] = {}
 
     def run(settings):

@@ -121,7 +121,7 @@ class AAMFitter(RequiresFit):
         return g - m.texture(c), gain, offset
 
     # --- learning the update ---------------------------------------------------------------------
-    def train(self, images, shapes) -> "AAMFitter":
+    def train(self, images, shapes, prepared: bool = False) -> "AAMFitter":
         """Estimate the update matrix from the annotated training frames.
 
         Parameters
@@ -129,6 +129,9 @@ class AAMFitter(RequiresFit):
         images : sequence of (height, width[, 3]) ndarray
         shapes : (n_images, n_points, 2) array_like
             Their landmarks, (x, y) pixels.
+        prepared : bool
+            The images are already grey as ``model.prepare`` returns them
+            (:attr:`replicate.aam.TrainingFrames.grey`).
 
         Returns
         -------
@@ -145,7 +148,7 @@ class AAMFitter(RequiresFit):
         num = np.zeros((m.frame_.n_samples, n_c + 4))
         errors, displaced = [], []
         for image, pts in zip(images, shapes):
-            grey = m.prepare(image)
+            grey = image if prepared else m.prepare(image)
             enc = m.encode(grey, pts, prepared=True)
             c0, T0 = enc["c"], enc["T"]
             cs = np.repeat(c0[None], len(steps) + 5, axis=0)

@@ -24,7 +24,11 @@ from ..pca import PCA
 from ..procrustes import align_similarity, apply_similarity, generalised_procrustes
 from .warp import ReferenceFrame, to_grey
 
-__all__ = ["AAM"]
+__all__ = ["AAM", "TrainingFrames"]
+
+#: Pixels the feathering blur of :meth:`AAM.synthesise_colour` reaches beyond the face's mesh
+#: (sigma 1: OpenCV's float kernel has radius 4), with one to spare.
+_FEATHER_REACH = 5
 
 
 def _validate(images, shapes, names):
@@ -58,6 +62,70 @@ def _validate(images, shapes, names):
             raise InputError(f"{name}: annotated points lie outside the {size[1]}x{size[0]} frame; "
                              "check the annotation's coordinates (x, y in pixels)")
     return shapes, names
+
+
+class _Scaled:
+    """What :class:`TrainingFrames` computes for one ``n_pixels``."""
+
+    def __init__(self, frames: "TrainingFrames", n_pixels: int):
+        # scale the unit mean so that the face covers about n_pixels reference pixels
+        area = 0.5 * np.abs(signed_areas(frames.mean, frames.triangles)).sum()
+        k = np.sqrt(n_pixels / area)
+        self.mean_shape = frames.mean * k
+        self.frame = ReferenceFrame(self.mean_shape, frames.triangles)
+        self.aligned = (frames.aligned * k).reshape(len(frames.shapes), -1)
+        self.shape_pca = PCA(None).fit(self.aligned)
+        self.sampled = [self.frame.sample_normalised(g, s) for g, s in zip(frames.grey, frames.shapes)]
+        # a blank frame, or an annotation off the face, samples one grey level: no texture to model
+        flat = [name for name, (_, gain, _) in zip(frames.names, self.sampled) if gain < 0.5]
+        if flat:
+            raise InputError(f"{flat[0]}: the annotated face region is flat (a single grey level) in "
+                             f"{len(flat)} of {len(frames.names)} annotated frames; the frames are blank or the "
+                             "annotations do not lie on the face in this video")
+        self.textures = np.stack([t for t, _, _ in self.sampled])
+        self.texture_pca = PCA(None).fit(self.textures)
+
+
+class TrainingFrames:
+    """Annotated frames prepared once for building appearance models of any capacity on them.
+
+    Validated like :meth:`AAM.fit`'s input; holds their Procrustes alignment, triangulation and
+    grey frames, and per ``n_pixels`` (computed when first asked for) the reference frame, the
+    sampled textures and the shape and texture decompositions with every mode. A model of any
+    kept variance is then a truncation of these (:meth:`replicate.pca.PCA.truncated`), the same
+    as one fitted alone: :func:`replicate.aam.capacity.select_capacity` builds a dozen on the same
+    frames.
+
+    Parameters
+    ----------
+    images : sequence of (height, width[, 3]) uint8 ndarray
+    shapes : (n_images, n_points, 2) array_like
+        Their landmarks, (x, y) pixels.
+    names : sequence of str, optional
+        As in :meth:`AAM.fit`.
+    smoothing : float
+        The models' ``smoothing`` (the grey frames are blurred by it).
+
+    Attributes
+    ----------
+    grey : list of (height, width) float32 ndarray
+        The frames as :meth:`AAM.prepare` returns them.
+    """
+
+    def __init__(self, images, shapes, names=None, smoothing: float = 1.0):
+        self.shapes, self.names = _validate(images, shapes, names)
+        self.images = images
+        self.smoothing = smoothing
+        self.mean, self.aligned = generalised_procrustes(self.shapes)
+        self.triangles = triangulate(self.mean)
+        self.grey = [to_grey(im, smoothing) for im in images]
+        self._scaled: dict[int, _Scaled] = {}
+
+    def scaled(self, n_pixels: int) -> _Scaled:
+        """The pieces of the models of ``n_pixels`` texture samples."""
+        if n_pixels not in self._scaled:
+            self._scaled[n_pixels] = _Scaled(self, n_pixels)
+        return self._scaled[n_pixels]
 
 
 class AAM(RequiresFit):
@@ -143,34 +211,43 @@ class AAM(RequiresFit):
         -------
         self
         """
-        shapes, names = _validate(images, shapes, names)
-        mean, aligned = generalised_procrustes(shapes)
-        tri = triangulate(mean)
-        # scale the unit mean so that the face covers about n_pixels reference pixels
-        area = 0.5 * np.abs(signed_areas(mean, tri)).sum()
-        k = np.sqrt(self.n_pixels / area)
-        self.mean_shape_ = mean * k
-        self.triangles_ = tri
-        self.frame_ = ReferenceFrame(self.mean_shape_, tri)
-        self.shape_pca_ = PCA(self.shape_variance).fit((aligned * k).reshape(len(shapes), -1))
-        grey = [self.prepare(im) for im in images]
-        sampled = [self.frame_.sample_normalised(g, s) for g, s in zip(grey, shapes)]
-        # a blank frame, or an annotation off the face, samples one grey level: no texture to model
-        flat = [name for name, (_, gain, _) in zip(names, sampled) if gain < 0.5]
-        if flat:
-            raise InputError(f"{flat[0]}: the annotated face region is flat (a single grey level) in "
-                             f"{len(flat)} of {len(names)} annotated frames; the frames are blank or the "
-                             "annotations do not lie on the face in this video")
-        textures = np.stack([t for t, _, _ in sampled])
-        self.texture_pca_ = PCA(self.texture_variance).fit(textures)
-        b_s = self.shape_pca_.transform((aligned * k).reshape(len(shapes), -1))
-        b_g = self.texture_pca_.transform(textures)
+        return self.fit_frames(TrainingFrames(images, shapes, names, self.smoothing))
+
+    def fit_frames(self, frames: "TrainingFrames", colour: bool = True) -> "AAM":
+        """Build the model from annotated frames prepared once (:class:`TrainingFrames`): the
+        same model as :meth:`fit` on them, with what does not depend on the capacity computed once
+        for every model built on the same frames.
+
+        Parameters
+        ----------
+        frames : TrainingFrames
+            Prepared with this model's ``smoothing``.
+        colour : bool
+            Also regress the colour texture (:meth:`synthesise_colour`, :meth:`save`); a model
+            only searched with (capacity validation) does without.
+
+        Returns
+        -------
+        self
+        """
+        if frames.smoothing != self.smoothing:
+            raise InputError(f"frames prepared with smoothing={frames.smoothing} for a model with "
+                             f"smoothing={self.smoothing}; prepare them with the model's")
+        scaled = frames.scaled(self.n_pixels)
+        self.mean_shape_ = scaled.mean_shape
+        self.triangles_ = frames.triangles
+        self.frame_ = scaled.frame
+        self.shape_pca_ = scaled.shape_pca.truncated(self.shape_variance)
+        self.texture_pca_ = scaled.texture_pca.truncated(self.texture_variance)
+        b_s = self.shape_pca_.transform(scaled.aligned)
+        b_g = self.texture_pca_.transform(scaled.textures)
         total_s = self.shape_pca_.total_variance_
         self.shape_weight_ = float(np.sqrt(self.texture_pca_.total_variance_ / total_s)) if total_s > 0 else 1.0
         self.combined_pca_ = PCA(self.combined_variance).fit(np.c_[self.shape_weight_ * b_s, b_g])
         self.training_params_ = self.combined_pca_.transform(np.c_[self.shape_weight_ * b_s, b_g])
         self._precompute()
-        self.colour_mean_, self.colour_A_ = self._colour_model(images, shapes, sampled)
+        if colour:
+            self.colour_mean_, self.colour_A_ = self._colour_model(frames.images, frames.shapes, scaled.sampled)
         return self
 
     def _colour_model(self, images, shapes, sampled) -> tuple[np.ndarray, np.ndarray]:
@@ -317,10 +394,19 @@ class AAM(RequiresFit):
         tex = gain * self.colour_texture(c) + offset
         ref = np.dstack([self.frame_.to_image(tex[:, k], extend=True) for k in range(3)])
         h, w = background.shape[:2]
-        face, mask = warp_mesh(ref, self.frame_.points, self.shape(c, T), self.triangles_, (h, w))
-        alpha = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 1.0) * mask
-        out = background.astype(np.float32) * (1 - alpha[..., None]) + face * alpha[..., None]
-        return np.clip(np.round(out), 0, 255).astype(np.uint8)
+        dst = self.shape(c, T)
+        # only the face's box changes (alpha is 0 outside the mesh), with room for the feather's
+        # blur: within it the pixels are those of the whole frame's warp and blur
+        x0, y0 = np.clip(np.floor(dst.min(axis=0)).astype(int) - _FEATHER_REACH, 0, (w, h))
+        x1, y1 = np.clip(np.ceil(dst.max(axis=0)).astype(int) + _FEATHER_REACH + 1, 0, (w, h))
+        out = background.copy()
+        if x1 > x0 and y1 > y0:
+            face, mask = warp_mesh(ref, self.frame_.points, dst, self.triangles_, (y1 - y0, x1 - x0),
+                                   origin=(x0, y0))
+            alpha = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 1.0)[..., None] * mask[..., None]
+            box = background[y0:y1, x0:x1].astype(np.float32) * (1 - alpha) + face * alpha
+            out[y0:y1, x0:x1] = np.clip(np.round(box), 0, 255).astype(np.uint8)
+        return out
 
     def synthesise(self, c: np.ndarray, T: np.ndarray, size: tuple[int, int],
                    background: np.ndarray | float = 0.0, gain: float = 40.0, offset: float = 128.0) -> np.ndarray:
