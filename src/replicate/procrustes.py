@@ -1,7 +1,9 @@
 """Similarity alignment of point sets and generalised Procrustes analysis.
 
 Points are ``(n_points, 2)`` arrays in (x, y) order. A similarity is kept as a ``(2, 3)`` matrix
-``[[a, -b, tx], [b, a, ty]]``: scale ``hypot(a, b)``, rotation ``atan2(b, a)``.
+``[[a, -b, tx], [b, a, ty]]``: scale ``hypot(a, b)``, rotation ``atan2(b, a)``. (The search calls
+these a few times an iteration: ``np.column_stack``, not ``np.c_``, whose parsing costs more than
+the arithmetic.)
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ def align_similarity(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     a = (s * d).sum() / norm
     b = (s[:, 0] * d[:, 1] - s[:, 1] * d[:, 0]).sum() / norm
     m = np.array([[a, -b], [b, a]])
-    return np.c_[m, md - m @ ms]
+    return np.column_stack((m, md - m @ ms))
 
 
 def apply_similarity(T: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -44,13 +46,13 @@ def apply_similarity(T: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 def compose_similarity(T1: np.ndarray, T2: np.ndarray) -> np.ndarray:
     """The similarity ``T1 ∘ T2`` (apply ``T2`` first)."""
-    return np.c_[T1[:, :2] @ T2[:, :2], T1[:, :2] @ T2[:, 2] + T1[:, 2]]
+    return np.column_stack((T1[:, :2] @ T2[:, :2], T1[:, :2] @ T2[:, 2] + T1[:, 2]))
 
 
 def invert_similarity(T: np.ndarray) -> np.ndarray:
     """The inverse of a similarity."""
     inv = np.linalg.inv(T[:, :2])
-    return np.c_[inv, -inv @ T[:, 2]]
+    return np.column_stack((inv, -inv @ T[:, 2]))
 
 
 def similarity_params(T: np.ndarray) -> np.ndarray:

@@ -184,7 +184,7 @@ class AAM(RequiresFit):
     """
 
     _fit_call = "fit(images, shapes)"
-    _fitted_private = ("_shape0", "_shapeA", "_tex0", "_texA", "_pos0", "_posA")
+    _fitted_private = ("_shape0", "_shapeA", "_tex0", "_texA", "_pos0", "_posA", "_posA_flat")
 
     def __init__(self, shape_variance: float = 0.98, texture_variance: float = 0.98,
                  combined_variance: float = 0.98, n_pixels: int = 3000, smoothing: float = 1.0):
@@ -297,10 +297,13 @@ class AAM(RequiresFit):
         w = self.frame_.weight_matrix()                                          # (n_samples, n_points)
         self._pos0 = w @ self._shape0.reshape(-1, 2)
         self._posA = np.einsum("sp,kpd->ksd", w, self._shapeA.reshape(len(comps), -1, 2))
+        # the product np.tensordot(c, _posA, axes=1) makes, without its per-call overhead (the
+        # search's hot path): the same dot of the same arrays
+        self._posA_flat = self._posA.reshape(len(comps), -1)
 
     def sample_positions(self, c: np.ndarray, T: np.ndarray) -> np.ndarray:
         """Image positions ``(n_samples, 2)`` of the texture samples for parameters ``c`` placed by ``T``."""
-        local = self._pos0 + np.tensordot(c, self._posA, axes=1)
+        local = self._pos0 + np.dot(np.asarray(c).reshape(1, -1), self._posA_flat).reshape(-1, 2)
         return local @ T[:, :2].T + T[:, 2]
 
     def residuals(self, grey: np.ndarray, cs: np.ndarray, Ts: np.ndarray) -> np.ndarray:
@@ -321,7 +324,7 @@ class AAM(RequiresFit):
             Each row the texture sampled at ``(cs[i], Ts[i])`` (one remap call for all), normalised
             to zero mean and unit variance, minus :meth:`texture` of ``cs[i]``.
         """
-        local = self._pos0 + np.tensordot(cs, self._posA, axes=1)               # (n, n_samples, 2)
+        local = self._pos0 + np.dot(cs.reshape(len(cs), -1), self._posA_flat).reshape(len(cs), -1, 2)
         x, y = local[..., 0], local[..., 1]
         map_x = (Ts[:, 0, 0, None] * x + Ts[:, 0, 1, None] * y + Ts[:, 0, 2, None]).astype(np.float32)
         map_y = (Ts[:, 1, 0, None] * x + Ts[:, 1, 1, None] * y + Ts[:, 1, 2, None]).astype(np.float32)

@@ -37,8 +37,12 @@ def sample_at(grey: np.ndarray, positions: np.ndarray) -> np.ndarray:
 def normalise(g: np.ndarray) -> tuple[np.ndarray, float, float]:
     """``(g - offset) / gain`` with zero mean and unit variance, and ``gain``, ``offset``."""
     g = g.astype(np.float64)
-    offset, gain = g.mean(), g.std()
-    return (g - offset) / max(gain, 1e-6), float(gain), float(offset)
+    # np.mean's and np.std's own steps, the deviations computed once (the search's hot path)
+    offset = g.sum() / len(g)
+    d = g - offset
+    gain = np.sqrt(np.square(d).sum() / len(g))
+    d /= max(gain, 1e-6)
+    return d, float(gain), float(offset)
 
 
 class ReferenceFrame:
