@@ -52,13 +52,16 @@ $(STAMP): requirements.txt requirements-dlib.txt pyproject.toml
 
 # --- synthetic data: always invoked; the generator skips scenarios that are up to date ------------
 # each scenario twice: the training video (SEED) and another take of the same behaviour (SEED2),
-# the reference ceiling of Table 1
+# the reference ceiling of Table 1. The two takes render at once (each its own processes, so
+# the same bytes): a short video is one or three 500-frame segments, which leave a core idle
+# alone. The second take's progress bar is left out, so that one bar owns the line.
 data: venv
 	@for s in $(SCENARIOS); do \
-		( $(call timed,data $$s,$(PY) -m data_synth $$s --seed $(SEED) --size $(SIZE) \
-			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s) ) || exit 1; \
 		( $(call timed,data $$s-take2,$(PY) -m data_synth $$s --seed $(SEED2) --size $(SIZE) \
-			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s-take2) ) || exit 1; \
+			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s-take2 --quiet) ) & take2=$$!; \
+		( $(call timed,data $$s,$(PY) -m data_synth $$s --seed $(SEED) --size $(SIZE) \
+			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s) ) || { wait; exit 1; }; \
+		wait $$take2 || exit 1; \
 	done
 
 # --- the book: papermill every notebook into _build/src/, then jupyter-book build -W -------------

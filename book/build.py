@@ -37,8 +37,9 @@ on a shared machine the CPU seconds are the work, the wall seconds include the w
    - anything given with ``-p NAME VALUE`` (the value is parsed as YAML, as papermill does).
 
    A failing notebook is reported with its cell and error, and the build stops before the HTML.
-4. **HTML.** ``jupyter-book build _build/src --path-output . --all -W --keep-going`` with
-   execution off (``_config.yml``), so any warning fails the build. Jupyter Book writes into
+4. **HTML.** ``jupyter-book build _build/src --path-output . --all -W --keep-going -q`` with
+   execution off (``_config.yml``), so any warning fails the build (``-q`` leaves out Sphinx's
+   status lines, not its warnings). Jupyter Book writes into
    ``<path-output>/_build/``, so the HTML lands in ``_build/html/`` (open
    ``_build/html/index.html``), next to ``_build/jupyter_execute/`` and ``_build/.doctrees/``.
 5. **Check.** Every ``<video src>`` / ``<source src>`` of the built pages must resolve to a file,
@@ -434,8 +435,10 @@ def main(argv=None) -> int:
         with stage("html"):
             for stale in (html_dir, out / "jupyter_execute", out / ".doctrees"):
                 shutil.rmtree(stale, ignore_errors=True)   # no images or pages left from older builds
+            # -q: no Sphinx status lines (the page-by-page progress, the extensions' configuration
+            # dumps such as "myst v3.0.1: MdParserConfig(...)"); its warnings and errors still print
             cmd = [jupyter_book(), "build", str(src), "--path-output", str(out.parent), "--builder", "html",
-                   "--all", "-W", "--keep-going"]
+                   "--all", "-W", "--keep-going", "-q"]
             log(" ".join(cmd))
             if subprocess.run(cmd, cwd=ROOT).returncode != 0:
                 raise BuildError("jupyter-book build failed (warnings count as errors); the messages above "
