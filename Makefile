@@ -31,6 +31,13 @@ timed = t0=$$(date +%s%N); $(2); rc=$$?; dt=$$(( ($$(date +%s%N) - t0) / 1000000
 
 .PHONY: all venv data book test bench expected clean distclean
 
+# One BLAS thread a process. The build runs as many processes as there are cores (the renders'
+# workers, book/parallel.py's jobs, the notebooks' kernels), and OpenBLAS's own threads, one per
+# core in each, only contend with them: validating the dialog's AAM capacity took 48 CPU s with
+# two threads a process and 21 s with one. A sum's split over threads also sets its last bits, so
+# with one thread book, test, expected and bench agree on every machine whatever its core count.
+export OPENBLAS_NUM_THREADS ?= 1
+
 all: book
 
 # --- virtualenv: rebuilt only when the pins or the package metadata change -----------------------
