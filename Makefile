@@ -24,10 +24,18 @@ SCENARIOS := no expressions dialog
 DATA_DIR  := data/synth
 PYTEST_ARGS ?=
 
-# Prints "[time] LABEL: N.N s" after running the rest of the line.
+# Prints "[time] LABEL: N.N s wall, N.N s CPU (load average L before, L after)" after running the
+# rest of the line, as book/build.py does for its stages: on a shared machine the CPU seconds (of
+# the command and its children: bash's `times`) are the work, the wall seconds include the waiting.
 # (Commas inside the command must be hidden in a variable: $(call) splits its arguments on them.)
-timed = t0=$$(date +%s%N); $(2); rc=$$?; dt=$$(( ($$(date +%s%N) - t0) / 100000000 )); \
-	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s"; exit $$rc
+# (`times` runs in this shell, written to a file: in a command substitution it would time the
+# substitution's own subshell.)
+load_average = $$(cut -d' ' -f1 /proc/loadavg)
+timed = t0=$$(date +%s%N); l0=$(load_average); $(2); rc=$$?; dt=$$(( ($$(date +%s%N) - t0) / 100000000 )); \
+	tf=$$(mktemp); times > $$tf; cpu=$$(awk 'NR == 2 { split($$1, u, /[ms]/); split($$2, s, /[ms]/); \
+	printf "%.1f", 60 * (u[1] + s[1]) + u[2] + s[2] }' $$tf); rm -f $$tf; \
+	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s wall, $$cpu s CPU (load average $$l0 before, \
+	$(load_average) after)"; exit $$rc
 
 .PHONY: all venv data book test bench expected clean distclean
 
