@@ -34,12 +34,27 @@ export OPENBLAS_CORETYPE := Haswell
 export NPY_DISABLE_CPU_FEATURES := AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR
 endif
 
-# Prints "[time] LABEL: N.N s" after running the rest of the line.
+# Prints "[time] LABEL: N.N s wall, N.N s CPU (load average L before, L after)" after running the
+# rest of the line, as book/build.py does for its stages: on a shared machine the CPU seconds (of
+# the command and its children: bash's `times`) are the work, the wall seconds include the waiting.
 # (Commas inside the command must be hidden in a variable: $(call) splits its arguments on them.)
-timed = t0=$$(date +%s%N); $(2); rc=$$?; dt=$$(( ($$(date +%s%N) - t0) / 100000000 )); \
-	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s"; exit $$rc
+# (`times` runs in this shell, written to a file: in a command substitution it would time the
+# substitution's own subshell.)
+load_average = $$(cut -d' ' -f1 /proc/loadavg)
+timed = t0=$$(date +%s%N); l0=$(load_average); $(2); rc=$$?; dt=$$(( ($$(date +%s%N) - t0) / 100000000 )); \
+	tf=$$(mktemp); times > $$tf; cpu=$$(awk 'NR == 2 { split($$1, u, /[ms]/); split($$2, s, /[ms]/); \
+	printf "%.1f", 60 * (u[1] + s[1]) + u[2] + s[2] }' $$tf); rm -f $$tf; \
+	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s wall, $$cpu s CPU (load average $$l0 before, \
+	$(load_average) after)"; exit $$rc
 
 .PHONY: all venv data book test bench expected clean distclean
+
+# One BLAS thread a process. The build runs as many processes as there are cores (the renders'
+# workers, book/parallel.py's jobs, the notebooks' kernels), and OpenBLAS's own threads, one per
+# core in each, only contend with them: validating the dialog's AAM capacity took 48 CPU s with
+# two threads a process and 21 s with one. A sum's split over threads also sets its last bits, so
+# with one thread book, test, expected and bench agree on every machine whatever its core count.
+export OPENBLAS_NUM_THREADS ?= 1
 
 all: book
 
@@ -62,13 +77,16 @@ $(STAMP): requirements.txt requirements-dlib.txt pyproject.toml
 
 # --- synthetic data: always invoked; the generator skips scenarios that are up to date ------------
 # each scenario twice: the training video (SEED) and another take of the same behaviour (SEED2),
-# the reference ceiling of Table 1
+# the reference ceiling of Table 1. The two takes render at once (each its own processes, so
+# the same bytes): a short video is one or three 500-frame segments, which leave a core idle
+# alone. The second take's progress bar is left out, so that one bar owns the line.
 data: venv
 	@for s in $(SCENARIOS); do \
-		( $(call timed,data $$s,$(PY) -m data_synth $$s --seed $(SEED) --size $(SIZE) \
-			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s) ) || exit 1; \
 		( $(call timed,data $$s-take2,$(PY) -m data_synth $$s --seed $(SEED2) --size $(SIZE) \
-			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s-take2) ) || exit 1; \
+			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s-take2 --quiet) ) & take2=$$!; \
+		( $(call timed,data $$s,$(PY) -m data_synth $$s --seed $(SEED) --size $(SIZE) \
+			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s) ) || { wait; exit 1; }; \
+		wait $$take2 || exit 1; \
 	done
 
 # --- the book: papermill every notebook into _build/src/, then jupyter-book build -W -------------
