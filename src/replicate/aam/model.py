@@ -184,7 +184,7 @@ class AAM(RequiresFit):
     """
 
     _fit_call = "fit(images, shapes)"
-    _fitted_private = ("_shape0", "_shapeA", "_tex0", "_texA", "_pos0", "_posA", "_posA_flat")
+    _fitted_private = ("_shape0", "_shapeA", "_tex0", "_texA", "_pos0", "_posA_flat")
 
     def __init__(self, shape_variance: float = 0.98, texture_variance: float = 0.98,
                  combined_variance: float = 0.98, n_pixels: int = 3000, smoothing: float = 1.0):
@@ -296,10 +296,9 @@ class AAM(RequiresFit):
         self._texA = comps[:, n_s:] @ pg                                        # (n_params, n_samples)
         w = self.frame_.weight_matrix()                                          # (n_samples, n_points)
         self._pos0 = w @ self._shape0.reshape(-1, 2)
-        self._posA = np.einsum("sp,kpd->ksd", w, self._shapeA.reshape(len(comps), -1, 2))
-        # the product np.tensordot(c, _posA, axes=1) makes, without its per-call overhead (the
-        # search's hot path): the same dot of the same arrays
-        self._posA_flat = self._posA.reshape(len(comps), -1)
+        # (n_params, n_samples * 2): each parameter's sample displacements, flat so that the
+        # search's hot path takes one plain dot (np.tensordot's per-call overhead is not free)
+        self._posA_flat = np.einsum("sp,kpd->ksd", w, self._shapeA.reshape(len(comps), -1, 2)).reshape(len(comps), -1)
 
     def sample_positions(self, c: np.ndarray, T: np.ndarray) -> np.ndarray:
         """Image positions ``(n_samples, 2)`` of the texture samples for parameters ``c`` placed by ``T``."""
