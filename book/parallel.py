@@ -65,8 +65,9 @@ def run_jobs(jobs: list[Job], workers: int, on_done: Callable[[Job, Any, float],
     unknown = {a for j in jobs for a in j.after} - set(names)
     if unknown or len(set(names)) != len(names):
         raise ValueError(f"jobs: unknown prerequisites {sorted(unknown)} or repeated names")
-    # fork: this process has imported nothing heavy and runs no threads; each job imports its own
-    ctx = multiprocessing.get_context("fork")
+    from replicate.processes import start_method
+
+    ctx = multiprocessing.get_context(start_method())    # the build forks; a test process spawns
     results: dict[str, Any] = {}
     waiting = list(jobs)
     running: dict = {}

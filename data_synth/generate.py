@@ -27,6 +27,7 @@ import numpy as np
 
 from replicate.io import write_text_atomic
 from replicate.landmarks import write_pts
+from replicate.processes import start_method
 from replicate.video import VideoWriter, concat_videos
 
 from . import __version__
@@ -101,15 +102,29 @@ def _init_worker(size, seed):
     _worker = Renderer(size, noise_seed=seed)
 
 
-def _render_segment(args):
-    """Render frames ``start ..`` and encode them to their own MP4; return their landmarks."""
+def _render_segment(args, renderer: Renderer | None = None):
+    """Render frames ``start ..`` and encode them to their own MP4; return their landmarks.
+
+    ``renderer`` defaults to the worker process's own (:func:`_init_worker`).
+    """
     start, controls, pose, path, fps = args
+    renderer = renderer or _worker
     points = np.empty((len(controls), 68, 2), np.float32)
-    with VideoWriter(path, fps, _worker.size) as video:
+    with VideoWriter(path, fps, renderer.size) as video:
         for i, (c, p) in enumerate(zip(controls, pose)):
-            frame, points[i] = _worker.render(c, p, start + i)
+            frame, points[i] = renderer.render(c, p, start + i)
             video.write(frame)
     return points
+
+
+def _render_parts(parts, size, seed, workers: int):
+    """Yield each part's landmarks in order: in this process for one worker, else in a pool."""
+    if workers == 1:
+        renderer = Renderer(size, noise_seed=seed)
+        yield from (_render_segment(p, renderer) for p in parts)
+        return
+    with mp.get_context(start_method()).Pool(workers, _init_worker, (size, seed)) as pool:
+        yield from pool.imap(_render_segment, parts)
 
 
 def _meta(scenario, seed, n_frames, size, fps) -> dict:
@@ -175,10 +190,9 @@ def render_sequence(scenario: str, out, seed: int = 1, n_frames: int | None = No
         parts = [(s, controls[s:s + _SEGMENT], pose[s:s + _SEGMENT], tmp / f"part{s:06d}.mp4", fps)
                  for s in range(0, n_frames, _SEGMENT)]
         landmarks = np.empty((n_frames, 68, 2), np.float32)
-        workers = workers or os.cpu_count() or 1
-        with mp.get_context("fork").Pool(workers, _init_worker, (size, seed)) as pool, \
-                tqdm(total=n_frames, desc=f"{scenario} seed {seed}", unit="frame", disable=not progress) as bar:
-            for (start, c, *_), points in zip(parts, pool.imap(_render_segment, parts)):
+        workers = min(workers or os.cpu_count() or 1, len(parts))
+        with tqdm(total=n_frames, desc=f"{scenario} seed {seed}", unit="frame", disable=not progress) as bar:
+            for (start, c, *_), points in zip(parts, _render_parts(parts, size, seed, workers)):
                 landmarks[start:start + len(c)] = points
                 bar.update(len(c))
         concat_videos([p[3] for p in parts], tmp / "video.mp4")

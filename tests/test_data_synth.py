@@ -261,6 +261,30 @@ def test_rendering_is_deterministic(rendered, tmp_path):
     assert not np.array_equal(first(rendered), first(other))
 
 
+def test_a_threaded_process_renders_through_spawned_workers_the_same_bytes(tmp_path, monkeypatch):
+    """Three segments in a pool of two, started while another thread runs (as in a test process
+    or a notebook kernel, where forking can inherit a held lock and hang): the workers are
+    spawned, and the folder holds what one process rendering every segment writes."""
+    import threading
+
+    from data_synth import generate
+    from replicate.processes import start_method
+
+    monkeypatch.setattr(generate, "_SEGMENT", 20)
+    render_sequence("no", tmp_path / "alone", seed=11, n_frames=60, progress=False, workers=1)
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
+    try:
+        assert start_method() == "spawn"
+        render_sequence("no", tmp_path / "pool", seed=11, n_frames=60, progress=False, workers=2)
+    finally:
+        stop.set()
+        thread.join()
+    for name in ("video.mp4", "landmarks.npy", "meta.json"):
+        assert (tmp_path / "alone" / name).read_bytes() == (tmp_path / "pool" / name).read_bytes(), name
+
+
 def test_up_to_date_folder_is_left_alone(rendered):
     stamp = (rendered / "video.mp4").stat().st_mtime_ns
     assert not render_sequence("no", rendered, seed=11, n_frames=60, progress=False)
