@@ -15,26 +15,40 @@ MODELS = {"training": ("ours", "ours_no_residuals", "ar2", "iid", "take2"),
           "heldout": ("ours", "ours_no_residuals", "ar2", "iid", "replay")}
 
 
-def run(workdir: Path) -> dict:
-    """Render the data, run the per-video template for each video, and return the results."""
-    import json
-
+def _execute(scenario: str, label: str, workdir: Path) -> None:
+    """Run the per-video template on one rendered video and its second take."""
     import papermill as pm
 
+    data = workdir / "data"
+    pm.execute_notebook(str(ROOT / "src" / "replicate" / "templates" / "behaviour_video.ipynb"), str(workdir / f"video_{scenario}.ipynb"),
+                        cwd=str(workdir), kernel_name="python3", progress_bar=False,
+                        extra_arguments=["--IPKernelApp.log_level=CRITICAL"], parameters=dict(
+                            video=str(data / scenario / "video.mp4"), annotations=str(data / scenario / "annotations"),
+                            name=scenario, label=label, reference_video=str(data / f"{scenario}-take2" / "video.mp4"),
+                            reference_annotations=str(data / f"{scenario}-take2" / "annotations"),
+                            render_seconds=4.0, results_dir=str(workdir / "results"), static_dir=str(workdir / "static")))
+
+
+def run(workdir: Path) -> dict:
+    """Render the data, run the per-video template for each video, and return the results.
+
+    The three notebooks run two at a time, longest first, each in its own kernel: their numbers
+    are those of one after another.
+    """
+    import json
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     from data_synth.generate import render_sequence
+    from replicate.processes import start_method
 
     workdir = Path(workdir)
-    for scenario, label, frames in VIDEOS:
+    for scenario, _, frames in VIDEOS:
         render_sequence(scenario, workdir / "data" / scenario, seed=1, n_frames=frames, progress=False)
         render_sequence(scenario, workdir / "data" / f"{scenario}-take2", seed=2, n_frames=frames, progress=False)
-        data = workdir / "data"
-        pm.execute_notebook(str(ROOT / "src" / "replicate" / "templates" / "behaviour_video.ipynb"), str(workdir / f"video_{scenario}.ipynb"),
-                            cwd=str(workdir), kernel_name="python3", progress_bar=False,
-                            extra_arguments=["--IPKernelApp.log_level=CRITICAL"], parameters=dict(
-                                video=str(data / scenario / "video.mp4"), annotations=str(data / scenario / "annotations"),
-                                name=scenario, label=label, reference_video=str(data / f"{scenario}-take2" / "video.mp4"),
-                                reference_annotations=str(data / f"{scenario}-take2" / "annotations"),
-                                render_seconds=4.0, results_dir=str(workdir / "results"), static_dir=str(workdir / "static")))
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context(start_method())) as pool:
+        for done in [pool.submit(_execute, s, label, workdir) for s, label, _ in VIDEOS[::-1]]:
+            done.result()
     return {s: json.loads((workdir / "results" / f"{s}.json").read_text()) for s, _, _ in VIDEOS}
 
 

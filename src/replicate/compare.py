@@ -13,7 +13,6 @@ from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.stats
 
 from ._checks import as_trajectory, position_in_sequence, sequence_lengths
 from .errors import InputError
@@ -364,5 +363,7 @@ def paired_test(a: Overlap, b: Overlap) -> tuple[float, float]:
         raise InputError("a and b must score the same dimension pairs (same d and the same 'pairs' option)")
     if np.array_equal(a.per_pair, b.per_pair):
         return 0.0, 1.0
+    import scipy.stats       # here: importing it takes longer than most commands that never test
+
     result = scipy.stats.wilcoxon(a.per_pair, b.per_pair, alternative="greater")
     return float(result.statistic), float(result.pvalue)
