@@ -21,6 +21,7 @@ import multiprocessing as mp
 import os
 import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -117,14 +118,17 @@ def _render_segment(args, renderer: Renderer | None = None):
     return points
 
 
-def _render_parts(parts, size, seed, workers: int):
-    """Yield each part's landmarks in order: in this process for one worker, else in a pool."""
+@contextmanager
+def _renderers(size, seed, workers: int):
+    """A function from parts to their landmarks, in order: rendered in this process for one
+    worker, else by a pool. The pool starts before anything else here starts a thread (the
+    progress bar's monitor among them), so that a command-line render forks its workers."""
     if workers == 1:
         renderer = Renderer(size, noise_seed=seed)
-        yield from (_render_segment(p, renderer) for p in parts)
+        yield lambda parts: (_render_segment(p, renderer) for p in parts)
         return
     with mp.get_context(start_method()).Pool(workers, _init_worker, (size, seed)) as pool:
-        yield from pool.imap(_render_segment, parts)
+        yield lambda parts: pool.imap(_render_segment, parts)
 
 
 def _meta(scenario, seed, n_frames, size, fps) -> dict:
@@ -191,8 +195,9 @@ def render_sequence(scenario: str, out, seed: int = 1, n_frames: int | None = No
                  for s in range(0, n_frames, _SEGMENT)]
         landmarks = np.empty((n_frames, 68, 2), np.float32)
         workers = min(workers or os.cpu_count() or 1, len(parts))
-        with tqdm(total=n_frames, desc=f"{scenario} seed {seed}", unit="frame", disable=not progress) as bar:
-            for (start, c, *_), points in zip(parts, _render_parts(parts, size, seed, workers)):
+        with _renderers(size, seed, workers) as render, \
+                tqdm(total=n_frames, desc=f"{scenario} seed {seed}", unit="frame", disable=not progress) as bar:
+            for (start, c, *_), points in zip(parts, render(parts)):
                 landmarks[start:start + len(c)] = points
                 bar.update(len(c))
         concat_videos([p[3] for p in parts], tmp / "video.mp4")
