@@ -274,13 +274,21 @@ def test_bad_input_is_one_line_and_touches_nothing(template, tmp_path, make, arg
     assert r.stdout == ""
 
 
-@pytest.mark.parametrize("error", [IndexError("index 3 is out of bounds"), KeyError("labels"),
-                                   NotFittedError("this BehaviourModel is not fitted yet: call fit(Y, fps) first")])
-def test_a_bug_keeps_its_traceback(monkeypatch, error):
-    """Only bad input (InputError), OS errors and the command's own complaints become one line:
-    anything else is a bug and propagates, traceback and all."""
+@pytest.fixture
+def cli(monkeypatch):
+    """The CLI module, for calling ``main`` in this process without its signal handlers (which
+    would outlive the test and turn the test run's own SIGTERM into an exception)."""
     from replicate import cli
 
+    monkeypatch.setattr(cli, "raise_on_signals", lambda: None)
+    return cli
+
+
+@pytest.mark.parametrize("error", [IndexError("index 3 is out of bounds"), KeyError("labels"),
+                                   NotFittedError("this BehaviourModel is not fitted yet: call fit(Y, fps) first")])
+def test_a_bug_keeps_its_traceback(cli, monkeypatch, error):
+    """Only bad input (InputError), OS errors and the command's own complaints become one line:
+    anything else is a bug and propagates, traceback and all."""
     def broken(args):
         raise error
 
@@ -289,9 +297,7 @@ def test_a_bug_keeps_its_traceback(monkeypatch, error):
         cli.main(["compare", "reference.npz", "generated.npz"])
 
 
-def test_bad_input_is_one_line_and_status_2(monkeypatch, capsys):
-    from replicate import cli
-
+def test_bad_input_is_one_line_and_status_2(cli, monkeypatch, capsys):
     def bad(args):
         raise InputError("reference.npz: not a trajectory archive")
 
