@@ -281,6 +281,8 @@ def test_no_piece_or_context_crosses_a_sequence_boundary(source):
      "Y has 5 frames; at least n_groups \\+ 1 = 13 are needed"),
     (np.random.default_rng(0).standard_normal((100, 3)), FPS, {"lengths": [50, 40]},
      "lengths sums to 90 but the data have 100"),
+    (np.random.default_rng(0).standard_normal((100, 3)), FPS, {"group_density": "kde"},
+     r"group_density='kde' must be one of \('gaussian', 'kernel'\)"),
 ])
 def test_bad_input(Y, fps, kwargs, match):
     lengths = kwargs.pop("lengths", None)
@@ -323,6 +325,19 @@ def test_settings_come_from_the_data_and_the_paper_preset_stays():
     assert fitted.n_groups_ == default_n_groups(n) and fitted.vlmm_.p_min == pytest.approx(default_p_min(n))
     paper = BehaviourModel(n_neighbours=N_NEIGHBOURS // 3, **{**PAPER, "n_groups": 5}).fit(Y, FPS)
     assert paper.time_weight_ == 1.0 and paper.vlmm_.p_min == 0.01 and paper.n_groups_ == 5
+    assert all(g.density == "gaussian" and not len(g.b_members_) for g in paper.groups_)
+
+
+def test_kernel_groups_sample_reproducibly_and_survive_save_load(source, tmp_path):
+    """With group_density="kernel", every group of two or more members keeps its members as
+    kernels (singletons borrow a Gaussian), and a saved model draws the same trajectory."""
+    model = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS, group_density="kernel").fit(source[0], FPS)
+    for g in model.groups_:
+        assert g.density == "kernel" and len(g.b_members_) == (g.n_members_ if g.n_members_ > 1 else 0)
+    model.save(tmp_path / "kernel")
+    loaded = BehaviourModel.load(tmp_path / "kernel")
+    assert loaded.group_density == "kernel"
+    np.testing.assert_array_equal(loaded.sample(800, rng=4)[0], model.sample(800, rng=4)[0])
 
 
 def test_an_unfitted_model_says_so():

@@ -67,10 +67,11 @@ def test_sampling_is_deterministic_for_a_seed():
     assert not np.array_equal(model.sample(rng=7), model.sample(rng=8))
 
 
+@pytest.mark.parametrize("density", ["kernel", "gaussian"])
 @pytest.mark.parametrize("n_components", [0.9, 2, None])
-def test_round_trip_many_groups_in_one_file(tmp_path, n_components):
+def test_round_trip_many_groups_in_one_file(tmp_path, n_components, density):
     X = low_rank_gaussian(40, seed=4)[0]
-    groups = [GroupModel(n_components).fit(X[:30]), GroupModel(n_components).fit(X[30:31])]
+    groups = [GroupModel(n_components, density).fit(X[:30]), GroupModel(n_components, density).fit(X[30:31])]
     arrays = {}
     for k, g in enumerate(groups):
         arrays.update(g.to_arrays(f"group{k}_"))
@@ -79,6 +80,7 @@ def test_round_trip_many_groups_in_one_file(tmp_path, n_components):
     for k, g in enumerate(groups):
         again = GroupModel.from_arrays(loaded, f"group{k}_")
         assert again.n_components == n_components and again.n_members_ == g.n_members_
+        assert again.density == density and again.bandwidth_ == g.bandwidth_
         np.testing.assert_array_equal(again.sample(3, rng=5), g.sample(3, rng=5))
 
 
@@ -95,6 +97,8 @@ def test_split_vector_inverts_the_layout():
 
 
 def test_bad_input():
+    with pytest.raises(ValueError, match="density='histogram' must be one of"):
+        GroupModel(density="histogram").fit(np.zeros((3, 4)))
     with pytest.raises(ValueError, match="NaN"):
         GroupModel().fit(np.full((3, 4), np.nan))
     with pytest.raises(ValueError, match="at least 1 are needed"):
@@ -164,3 +168,59 @@ def test_a_one_member_group_borrows_the_variation_of_another():
     np.testing.assert_allclose(samples.mean(axis=0), member[0], atol=0.15)     # around its member
     err = np.linalg.norm(np.cov(samples.T) - cov) / np.linalg.norm(cov)
     assert err < 0.08 and single.n_members_ == 1                                # varying as the donor
+
+
+def skewed_group(n=400, seed=0, D=12):
+    """Members whose first mode is skewed (an exponential), the others Gaussian."""
+    rng = np.random.default_rng(seed)
+    basis = np.linalg.qr(rng.standard_normal((D, 3)))[0]
+    b = np.c_[rng.exponential(3.0, n) - 3.0, rng.standard_normal(n), 0.5 * rng.standard_normal(n)]
+    return b @ basis.T + 2.0
+
+
+def test_the_kernel_density_keeps_the_members_mean_variance_and_skew():
+    """Variance-corrected kernel draws have the members' mean and per-mode variance, and their
+    third moments shrunk by (1 + h^2)^(-3/2); the paper's Gaussian has the same first two
+    moments and no skew."""
+    X = skewed_group()
+    kernel, gauss = GroupModel(None, density="kernel").fit(X), GroupModel(None).fit(X)
+    q = kernel.pca_.n_components_
+    assert q == 3 and kernel.bandwidth_ == pytest.approx(400 ** (-1 / 7)) and len(kernel.b_members_) == 400
+    assert gauss.bandwidth_ == 0 and len(gauss.b_members_) == 0
+    members = kernel.pca_.transform(X)
+    third = np.mean((members - kernel.b_mean_) ** 3, axis=0)
+    for model, shrink in ((kernel, (1 + kernel.bandwidth_ ** 2) ** -1.5), (gauss, 0.0)):
+        b = model.pca_.transform(model.sample(200_000, rng=3))
+        np.testing.assert_allclose(b.mean(axis=0), model.b_mean_, atol=0.03)
+        np.testing.assert_allclose(b.var(axis=0), model.b_var_, rtol=0.02)
+        drawn = np.mean((b - model.b_mean_) ** 3, axis=0)
+        assert drawn[0] == pytest.approx(shrink * third[0], abs=0.05 * third[0]), model.density
+
+
+def test_a_long_excursion_keeps_its_share_of_a_groups_frames():
+    """Nineteen short small bumps and one long far one (a look-away among nods). The long one
+    holds most of the group's frame-weighted mean square, since it lasts long; drawn pieces keep
+    most of it with the kernel density, and the Gaussian, whose long draws are no farther out
+    than its short ones, about a third (as on the real clip cap12_edit)."""
+    from replicate.behaviour.subtrajectory import piece_to_frames
+
+    rng = np.random.default_rng(1)
+    durations = np.r_[rng.integers(8, 14, 19), 80]
+    heights = np.r_[1 + 0.2 * rng.standard_normal(19), 8.0]
+    frames = [np.zeros((1, 2))]
+    for n, a in zip(durations, heights):
+        t = np.arange(1, n + 1) / n
+        frames.append(np.c_[a * np.sin(np.pi * t), 0.3 * a * np.sin(2 * np.pi * t)])
+    Y = np.concatenate(frames)
+    ends = np.cumsum(durations)
+    sub = extract_subtrajectories(Y, np.c_[np.r_[0, ends[:-1]], ends], 25.0)
+    weight = 0.1 * np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1).mean()) / sub.delta.std()
+
+    def frame_weighted_mean_square(vectors):
+        pieces = [piece_to_frames(*split_vector(v, 2, 50, weight), 25.0)[:-1] for v in vectors]
+        return sum((p[:, 0] ** 2).sum() for p in pieces) / sum(len(p) for p in pieces)
+
+    data = frame_weighted_mean_square(sub.vectors(weight))
+    kept = {density: frame_weighted_mean_square(GroupModel(density=density).fit(sub.vectors(weight)).sample(4000, rng=2)) / data
+            for density in ("kernel", "gaussian")}
+    assert kept["kernel"] > 0.7 and kept["gaussian"] < 0.5, kept

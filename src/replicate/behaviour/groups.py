@@ -8,15 +8,20 @@ from ..pca import PCA
 from .._checks import RequiresFit, as_matrix
 from ..errors import InputError
 
-__all__ = ["GroupModel", "split_vector"]
+__all__ = ["GroupModel", "DENSITIES", "split_vector"]
+
+
+#: Densities a group can draw its parameters ``b`` from (see :class:`GroupModel`).
+DENSITIES = ("gaussian", "kernel")
 
 
 class GroupModel(RequiresFit):
-    """PCA of a group's ``[s; δ]`` vectors, with a Gaussian over the PCA parameters.
+    """PCA of a group's ``[s; δ]`` vectors, with a density over the PCA parameters.
 
-    A member is approximated as ``mean + Q b`` (equation 2 without its residual ``R``), and ``b``
-    is Gaussian with the mean and the per-mode variance of the members' ``b``: diagonal, since
-    the PCA decorrelates them. Sampling draws ``b`` and applies equation 2 (``R = 0``).
+    A member is approximated as ``mean + Q b`` (equation 2 without its residual ``R``). The
+    paper's ``b`` is Gaussian, with the mean and the per-mode variance of the members' ``b``:
+    diagonal, since the PCA decorrelates them. Sampling draws ``b`` and applies equation 2
+    (``R = 0``).
 
     Parameters
     ----------
@@ -25,6 +30,23 @@ class GroupModel(RequiresFit):
         explain 95 % of the group's variance, the usual choice for statistical models of
         appearance (and never more than ``n_members - 1`` modes); the left-over 5 % is the
         residual ``R``, which sampling omits.
+    density : {"gaussian", "kernel"}, default "gaussian"
+        What ``b`` is drawn from. ``"gaussian"`` is the paper's: the diagonal Gaussian of the
+        members' mean and variance. ``"kernel"`` is a Gaussian kernel density on the members
+        with its variance corrected (Silverman 1986, section 6.4.1): pick a member ``b_i`` at
+        random and draw ``μ + (b_i - μ + h σ z) / sqrt(1 + h²)``, ``z`` standard normal, with
+        Scott's bandwidth ``h = n^(-1/(q + 4))`` for ``n`` members and ``q`` modes. Both have
+        the members' mean and per-mode variance; the kernel density also keeps the shape of
+        their distribution (its third moments shrink by ``(1 + h²)^(-3/2)``, a Gaussian's are
+        0). That shape matters because a piece's share of the frames grows with its
+        duration: in a group of short pieces and one long look-away, the look-away's frames
+        are a third of the group's and carry most of its spread, which a Gaussian spreads
+        over short and long draws alike (on the real clip ``cap12_edit`` its generated frames
+        kept a third of that group's mean square in the fourth mode, and the clip's modes 4
+        and 5 spread 0.72 and 0.79 times as wide as the data; 0.87 and 0.86 with kernels).
+        Drawn pieces then also keep their members' speed into the nodes, which raised V1's
+        junction/within step ratio from 1.26 to 1.34 (the data's own: 2.1), so the Gaussian
+        stays the default.
 
     Attributes
     ----------
@@ -36,6 +58,12 @@ class GroupModel(RequiresFit):
     b_var_ : (n_modes,) ndarray
         Variance of the members' parameters, their mean square (``ddof=0``): a group of ``n``
         members draws with ``(n - 1) / n`` of the PCA's ``variances_``.
+    b_members_ : (n_kernels, n_modes) ndarray
+        The members' parameters, the kernel density's centres; none (0 rows) for a group
+        that draws from its Gaussian (``density="gaussian"``, a single member, or after
+        :meth:`borrow`).
+    bandwidth_ : float
+        The kernel density's ``h`` (0 without kernels).
     start_residual_var_ : float
         Mean squared error, per coordinate, of the members' first points as the kept modes
         reproduce them: the noise ``σ²`` of conditioning on a start (:meth:`sample`).
@@ -48,13 +76,16 @@ class GroupModel(RequiresFit):
 
     References
     ----------
-    Paper section 3.4.1, equation (2).
+    Paper section 3.4.1, equation (2). B. W. Silverman, *Density Estimation for Statistics and
+    Data Analysis*, Chapman & Hall 1986, sections 4.3.2 (Scott's rule) and 6.4.1 (the smoothed
+    bootstrap with variance correction).
     """
 
     _fit_call = "fit(X)"
 
-    def __init__(self, n_components: int | float | None = 0.95):
+    def __init__(self, n_components: int | float | None = 0.95, density: str = "gaussian"):
         self.n_components = n_components
+        self.density = density
 
     def fit(self, X, start_dims: int | None = None) -> "GroupModel":
         """Fit to the members' vectors ``X``, ``(n_members, n_features) ndarray``; returns self.
@@ -62,6 +93,8 @@ class GroupModel(RequiresFit):
         ``start_dims`` (the piece's ``d``) says which leading coordinates are its first point, for
         the residual variance that conditioning on a start uses; None takes every coordinate."""
         X = as_matrix(X, "X", "n_members", "n_features", hint=" of [s; delta] vectors", unit="members")
+        if self.density not in DENSITIES:
+            raise InputError(f"density={self.density!r} must be one of {DENSITIES}")
         self.pca_ = PCA(self.n_components).fit(X)
         b = self.pca_.transform(X)
         self.b_mean_ = b.mean(axis=0)
@@ -71,6 +104,9 @@ class GroupModel(RequiresFit):
         # held out on four of the five videos (the 20000-frame dialog's large groups: equal)
         self.b_var_ = b.var(axis=0) if len(X) > 1 else np.zeros(0)
         self.n_members_ = len(X)
+        kernels = self.density == "kernel" and len(X) > 1 and len(self.b_var_)
+        self.b_members_ = b if kernels else np.zeros((0, len(self.b_var_)))
+        self.bandwidth_ = float(len(X) ** (-1 / (len(self.b_var_) + 4))) if kernels else 0.0
         # what the kept modes miss of the first points, per coordinate; floored so that the
         # posterior is defined when the modes reproduce the members exactly
         d = X.shape[1] if start_dims is None else int(start_dims)
@@ -86,7 +122,7 @@ class GroupModel(RequiresFit):
         return self.pca_.mean_
 
     def sample(self, n: int | None = None, rng=None, start=None) -> np.ndarray:
-        """Draw vectors from the group's Gaussian, or from it given the piece's first point.
+        """Draw vectors from the group's density, or from its Gaussian given the piece's first point.
 
         Parameters
         ----------
@@ -98,7 +134,8 @@ class GroupModel(RequiresFit):
             ``b`` is then drawn from its posterior given ``start = m_0 + A b + r``, where ``A``
             is the first point's rows of the modes and ``r`` the part of the first point the
             kept modes do not model (isotropic, with the members' residual variance
-            :attr:`start_residual_var_`): mean ``μ + K (start - m_0 - A μ)`` and covariance
+            :attr:`start_residual_var_`), ``b`` taken as Gaussian whatever the ``density``
+            (the kernel density's own mean and variance): mean ``μ + K (start - m_0 - A μ)`` and covariance
             ``Λ - K A Λ`` with ``K = Λ Aᵀ (A Λ Aᵀ + σ² I)⁻¹``. The piece then starts within
             about ``σ`` of ``start``; the caller closes what is left.
 
@@ -116,8 +153,12 @@ class GroupModel(RequiresFit):
         rng = np.random.default_rng(rng)
         m = 1 if n is None else int(n)
         if start is None or not len(self.b_var_):
-            z = rng.standard_normal((m, len(self.b_var_)))
-            v = self.pca_.inverse_transform(self.b_mean_ + z * np.sqrt(self.b_var_))
+            z = rng.standard_normal((m, len(self.b_var_))) * np.sqrt(self.b_var_)
+            if len(self.b_members_):
+                h = self.bandwidth_
+                centre = self.b_members_[rng.integers(len(self.b_members_), size=m)] - self.b_mean_
+                z = (centre + h * z) / np.sqrt(1 + h * h)
+            v = self.pca_.inverse_transform(self.b_mean_ + z)
         else:
             mean, chol = self.conditional(start)
             v = self.pca_.inverse_transform(mean + rng.standard_normal((m, len(mean))) @ chol.T)
@@ -128,10 +169,12 @@ class GroupModel(RequiresFit):
 
         A group of one member has no variance to learn and would replay its member verbatim;
         drawn around its member with the modes of a similar group instead, it stays a model of
-        behaviour rather than a copy of the recording. Returns self.
+        behaviour rather than a copy of the recording. It draws from the Gaussian of those
+        variances (one kernel would be narrower than the group it borrows from). Returns self.
         """
         self.pca_.components_, self.pca_.variances_ = other.pca_.components_.copy(), other.pca_.variances_.copy()
         self.b_mean_, self.b_var_ = np.zeros(len(other.b_var_)), other.b_var_.copy()
+        self.b_members_, self.bandwidth_ = np.zeros((0, len(self.b_var_))), 0.0
         self.start_residual_var_ = other.start_residual_var_
         self._gain = None
         return self
@@ -166,6 +209,8 @@ class GroupModel(RequiresFit):
         nc = self.n_components
         return {**self.pca_.to_arrays(prefix + "pca_"),
                 prefix + "b_mean": self.b_mean_, prefix + "b_var": self.b_var_,
+                prefix + "b_members": self.b_members_, prefix + "bandwidth": np.array(self.bandwidth_),
+                prefix + "density": np.array(self.density),
                 prefix + "n_members": np.array(self.n_members_),
                 prefix + "start_residual_var": np.array(self.start_residual_var_),
                 # None is stored as NaN; an int stays an int array, a fraction a float one
@@ -175,13 +220,16 @@ class GroupModel(RequiresFit):
     def from_arrays(cls, arrays, prefix: str = "") -> "GroupModel":
         """Rebuild a fitted model from :meth:`to_arrays` output."""
         nc = np.asarray(arrays[prefix + "n_components"])
+        density = str(arrays[prefix + "density"])
         if nc.dtype.kind == "f":
-            model = cls(None if np.isnan(nc) else float(nc))
+            model = cls(None if np.isnan(nc) else float(nc), density)
         else:
-            model = cls(int(nc))
+            model = cls(int(nc), density)
         model.pca_ = PCA.from_arrays(arrays, prefix + "pca_")
         model.b_mean_ = np.asarray(arrays[prefix + "b_mean"], float)
         model.b_var_ = np.asarray(arrays[prefix + "b_var"], float)
+        model.b_members_ = np.asarray(arrays[prefix + "b_members"], float)
+        model.bandwidth_ = float(arrays[prefix + "bandwidth"])
         model.n_members_ = int(arrays[prefix + "n_members"])
         model.start_residual_var_ = float(arrays[prefix + "start_residual_var"])
         model._gain = None

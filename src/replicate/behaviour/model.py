@@ -12,7 +12,7 @@ from .._checks import RequiresFit, as_trajectory, check_fitted, check_fps, seque
 from ..errors import InputError
 from ..io import read_model, save_model
 from ..measures import spread
-from .groups import GroupModel, split_vector
+from .groups import DENSITIES, GroupModel, split_vector
 from .clustering import GroupingResult, group_subtrajectories
 from .segmentation import Segmentation, segment
 from .subtrajectory import extract_subtrajectories, piece_to_frames
@@ -38,8 +38,8 @@ TIME_SCALE = 0.1
 SMOOTH_FRAMES = 4
 #: Frames the residual process runs before its output is used, to forget its zero start.
 RESIDUAL_BURN_IN = 100
-#: The paper's fixed settings, and the raw timings of its sub-trajectory vectors.
-PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0}
+#: The paper's fixed settings, the raw timings of its sub-trajectory vectors, and its Gaussian groups.
+PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0, "group_density": "gaussian"}
 #: How generated pieces meet (see :meth:`BehaviourModel.sample`).
 JUNCTIONS = ("smooth", "early", "linear", "condition", "none")
 
@@ -107,6 +107,10 @@ class BehaviourModel(RequiresFit):
         concatenation is ``time_weight=1``.
     group_components : int or float, default 0.95
         Modes kept by each group's PCA (see :class:`replicate.behaviour.groups.GroupModel`).
+    group_density : {"gaussian", "kernel"}, default "gaussian"
+        What each group draws its PCA parameters from: the paper's Gaussian, or a kernel
+        density on the members with the same mean and variance, which keeps the long pieces'
+        share of a group's spread (see :class:`replicate.behaviour.groups.GroupModel`).
     max_depth, p_min, epsilon, divergence, gamma_min :
         The VLMM's ``L``, ``P_min``, ``ε``, ``D`` and ``γ_min``; defaults and their reasons in
         :class:`replicate.behaviour.vlmm.VLMM` (4, 0.01, 0.01, "matusita", 0).
@@ -171,7 +175,7 @@ class BehaviourModel(RequiresFit):
 
     def __init__(self, n_groups: int | None = None, n_neighbours: int | None = None, every: int | None = None,
                  n_samples: int = 50, time_weight: float | None = None, group_components: int | float = 0.95,
-                 max_depth: int = 4, p_min: float | None = None, epsilon: float | None = None,
+                 group_density: str = "gaussian", max_depth: int = 4, p_min: float | None = None, epsilon: float | None = None,
                  divergence: str = "matusita", gamma_min: float = 0.0, residual_process: bool = True,
                  junction: str = "smooth"):
         self.n_groups = n_groups
@@ -180,6 +184,7 @@ class BehaviourModel(RequiresFit):
         self.n_samples = n_samples
         self.time_weight = time_weight
         self.group_components = group_components
+        self.group_density = group_density
         self.max_depth = max_depth
         self.p_min = p_min
         self.epsilon = epsilon
@@ -192,7 +197,7 @@ class BehaviourModel(RequiresFit):
         """The constructor's settings, as a dict."""
         return {k: getattr(self, k) for k in (
             "n_groups", "n_neighbours", "every", "n_samples", "time_weight", "group_components",
-            "max_depth", "p_min", "epsilon", "divergence", "gamma_min", "residual_process", "junction")}
+            "group_density", "max_depth", "p_min", "epsilon", "divergence", "gamma_min", "residual_process", "junction")}
 
     def fit(self, Y, fps: float, lengths=None) -> "BehaviourModel":
         """Learn the model from a trajectory.
@@ -219,6 +224,8 @@ class BehaviourModel(RequiresFit):
         """
         Y, fps = as_trajectory(Y), check_fps(fps)
         lengths = sequence_lengths(lengths, len(Y))
+        if self.group_density not in DENSITIES:
+            raise InputError(f"group_density={self.group_density!r} must be one of {DENSITIES}")
         if self.n_groups is not None and int(self.n_groups) < 1:
             raise InputError(f"n_groups={self.n_groups} must be at least 1")
         K = 1 if self.n_groups is None else int(self.n_groups)
@@ -241,7 +248,7 @@ class BehaviourModel(RequiresFit):
         grouping = group_subtrajectories(sub.s.reshape(len(pieces), -1), K)
         self.time_weight_ = self._time_weight(Y, sub.delta)
         vectors = sub.vectors(self.time_weight_)
-        groups = [GroupModel(self.group_components).fit(vectors[grouping.labels == k], start_dims=Y.shape[1])
+        groups = [GroupModel(self.group_components, self.group_density).fit(vectors[grouping.labels == k], start_dims=Y.shape[1])
                   for k in range(K)]
         # a one-member group varies its member as the nearest group with members varies: on the
         # 317-frame V1 replaying it verbatim put 5% of the generated frames on training frames
