@@ -281,6 +281,8 @@ def test_no_piece_or_context_crosses_a_sequence_boundary(source):
      "Y has 5 frames; at least n_groups \\+ 1 = 13 are needed"),
     (np.random.default_rng(0).standard_normal((100, 3)), FPS, {"lengths": [50, 40]},
      "lengths sums to 90 but the data have 100"),
+    (np.random.default_rng(0).standard_normal((100, 3)), FPS, {"timing_floor": 1.0},
+     r"timing_floor=1.0 must lie in \[0, 1\)"),
     (np.random.default_rng(0).standard_normal((100, 3)), FPS, {"group_density": "kde"},
      r"group_density='kde' must be one of \('gaussian', 'kernel'\)"),
 ])
@@ -326,6 +328,23 @@ def test_settings_come_from_the_data_and_the_paper_preset_stays():
     paper = BehaviourModel(n_neighbours=N_NEIGHBOURS // 3, **{**PAPER, "n_groups": 5}).fit(Y, FPS)
     assert paper.time_weight_ == 1.0 and paper.vlmm_.p_min == 0.01 and paper.n_groups_ == 5
     assert all(g.density == "gaussian" and not len(g.b_members_) for g in paper.groups_)
+    assert paper.timing_floor_ == 0.0
+
+
+def test_the_timing_floor_comes_from_the_training_pieces(source, tmp_path):
+    """The smallest step of a drawn piece's timings is the 5% quantile of the training pieces'
+    own steps, each relative to its piece's mean step; saved with the model."""
+    from replicate.behaviour.model import default_timing_floor
+    from replicate.behaviour.subtrajectory import extract_subtrajectories
+
+    model = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(source[0], FPS)
+    delta = extract_subtrajectories(source[0], model.pieces_, FPS).delta
+    steps = np.diff(delta, axis=1)
+    expected = np.quantile(steps / steps.mean(axis=1, keepdims=True), 0.05)
+    assert model.timing_floor_ == pytest.approx(expected) == default_timing_floor(delta)
+    assert 0 < model.timing_floor_ < 1
+    model.save(tmp_path / "floor")
+    assert BehaviourModel.load(tmp_path / "floor").timing_floor_ == model.timing_floor_
 
 
 def test_kernel_groups_sample_reproducibly_and_survive_save_load(source, tmp_path):

@@ -81,6 +81,31 @@ def test_piece_to_frames_repairs_sampled_timings():
     np.testing.assert_array_equal(piece_to_frames(s, np.zeros(50), FPS), s[[0, -1]])
 
 
+def test_a_timing_floor_crosses_a_backward_stretch_at_bounded_speed():
+    """A timing that runs backwards: the running maximum holds points 10-39 at one instant and
+    the frames jump across them; with a floor of a quarter of the mean step, no frame step exceeds
+    what crossing one sampled interval per floored step allows, and the duration is kept."""
+    s = np.c_[np.arange(50.0), np.zeros(50)]                # a line, one unit between samples
+    delta = np.linspace(0, 2.0, 50)
+    delta[10:40] = delta[9] - 0.01 * np.arange(1, 31)       # backwards, then a jump forwards
+    plain = piece_to_frames(s, delta, FPS)
+    floored = piece_to_frames(s, delta, FPS, min_step=0.25)
+    assert len(plain) == len(floored) == round(2.0 * FPS) + 1
+    np.testing.assert_array_equal(floored[[0, -1]], s[[0, -1]])
+    step = lambda f: np.linalg.norm(np.diff(f, axis=0), axis=1).max()
+    assert step(plain) > 10                                 # thirty points in no time
+    # each unit interval now lasts at least 0.25 mean steps times the rescaling to the
+    # duration (2 / 2.65 here): at most 1 / FPS / (0.75 * 0.25 * mean step) units per frame
+    assert step(floored) <= (1 / FPS) / (0.75 * 0.25 * 2.0 / 49)
+    # the members' own timings are monotone: a floor below their smallest step changes nothing
+    points, t = curve(30)
+    s2, d2 = resample_piece(points, t)
+    small = np.diff(d2).min() / np.diff(d2).mean()
+    np.testing.assert_allclose(piece_to_frames(s2, d2, FPS, min_step=0.99 * small), piece_to_frames(s2, d2, FPS), atol=1e-9)
+    with pytest.raises(ValueError, match="min_step=1"):
+        piece_to_frames(s, delta, FPS, min_step=1)
+
+
 def test_extract_and_vector_layout():
     points, _ = curve(60)
     pieces = np.array([[0, 9], [9, 30], [30, 59]])

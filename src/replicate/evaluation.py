@@ -240,7 +240,8 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
 
         - ``frames``, ``fps``, ``d``;
         - ``params``: the behaviour model's settings as resolved from the data (``n_groups``,
-          ``n_neighbours``, ``every``, ``p_min``, ``epsilon``, ``time_weight``) and the run's
+          ``n_neighbours``, ``every``, ``p_min``, ``epsilon``, ``time_weight``, ``timing_floor``,
+          ``group_density``) and the run's
           (``n_seeds``, ``seed``, ``pairs``, ``junction``);
         - ``heldout``: ``{"kind": "second take" | "split", "train_frames", "heldout_frames"}``,
           and ``note`` when AR(2) could not be fitted to the split's training part (unstable);
@@ -342,7 +343,7 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
         "frames": len(Y), "fps": float(fps), "d": Y.shape[1],
         "params": {"n_groups": bm.n_groups_, "n_neighbours": seg.n_neighbours, "every": seg.every,
                    "p_min": bm.vlmm_.p_min, "epsilon": bm.vlmm_.epsilon, "time_weight": bm.time_weight_,
-                   "n_seeds": n_seeds, "seed": seed, "pairs": pairs, "junction": junction},
+                   "timing_floor": bm.timing_floor_, "group_density": bm.group_density, "n_seeds": n_seeds, "seed": seed, "pairs": pairs, "junction": junction},
         "heldout": heldout,
         "scores": {side: _table(s) for side, s in scores.items()},
         "claims": {

@@ -18,7 +18,7 @@ from .segmentation import Segmentation, segment
 from .subtrajectory import extract_subtrajectories, piece_to_frames
 from .vlmm import VLMM
 
-__all__ = ["BehaviourModel", "JUNCTIONS", "PAPER", "default_n_groups", "default_p_min"]
+__all__ = ["BehaviourModel", "JUNCTIONS", "PAPER", "default_n_groups", "default_p_min", "default_timing_floor"]
 
 _KIND = "BehaviourModel"
 #: Pieces per group that the data-driven ``K`` aims at (:func:`default_n_groups`).
@@ -36,10 +36,15 @@ TIME_SCALE = 0.1
 #: 1.59, 1.36, 1.23 and 1.19 times the data's at 2, 3, 4 and 6 frames (1.92 with no velocity
 #: matching); longer windows bend the pieces further from their data.
 SMOOTH_FRAMES = 4
+#: The share of the training pieces' time steps (relative to their piece's mean step) below
+#: the smallest that a generated piece may take (:func:`default_timing_floor`).
+TIMING_FLOOR_QUANTILE = 0.05
 #: Frames the residual process runs before its output is used, to forget its zero start.
 RESIDUAL_BURN_IN = 100
-#: The paper's fixed settings, the raw timings of its sub-trajectory vectors, and its Gaussian groups.
-PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0, "group_density": "gaussian"}
+#: The paper's fixed settings, the raw timings of its sub-trajectory vectors, its Gaussian groups, and
+#: generated timings made monotone by their running maximum.
+PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0, "group_density": "gaussian",
+         "timing_floor": 0.0}
 #: How generated pieces meet (see :meth:`BehaviourModel.sample`).
 JUNCTIONS = ("smooth", "early", "linear", "condition", "none")
 
@@ -58,6 +63,22 @@ def default_p_min(n_labels: int) -> float:
     """The VLMM's ``P_min`` (and ``ε``) from the data: a context must have been seen
     :data:`MIN_CONTEXT_COUNT` times, and never less often than the paper's 0.01."""
     return max(0.01, MIN_CONTEXT_COUNT / max(n_labels, 1))
+
+
+def default_timing_floor(delta: np.ndarray) -> float:
+    """The smallest time step of a generated piece, relative to its mean step, from the data: the
+    :data:`TIMING_FLOOR_QUANTILE` quantile of the training pieces' own steps relative to theirs.
+
+    Parameters
+    ----------
+    delta : (n_pieces, n_samples) ndarray
+        The training pieces' timings.
+    """
+    steps = np.diff(delta, axis=1)
+    mean = steps.mean(axis=1, keepdims=True)
+    ratio = steps / np.where(mean > 0, mean, 1.0)
+    # a quantile reaches 1 only for pieces crossed at a uniform pace; half the mean step is floor enough
+    return float(np.clip(np.quantile(ratio, TIMING_FLOOR_QUANTILE), 0.0, 0.5))
 
 
 def _plain(settings: dict) -> dict:
@@ -111,6 +132,13 @@ class BehaviourModel(RequiresFit):
         What each group draws its PCA parameters from: the paper's Gaussian, or a kernel
         density on the members with the same mean and variance, which keeps the long pieces'
         share of a group's spread (see :class:`replicate.behaviour.groups.GroupModel`).
+    timing_floor : float, optional
+        The smallest time step of a generated piece, as a fraction of its mean step, in
+        ``[0, 1)`` (see :func:`replicate.behaviour.subtrajectory.piece_to_frames`). Default:
+        from the data, :func:`default_timing_floor` (about 0.25 on the book's videos). 0 makes
+        drawn timings monotone by their running maximum alone (the paper's "make δ monotone"),
+        which merges the points of a stretch where a draw runs backwards in time into one
+        instant: a jump, often at a piece's end, that raised the junction/within step ratio.
     max_depth, p_min, epsilon, divergence, gamma_min :
         The VLMM's ``L``, ``P_min``, ``ε``, ``D`` and ``γ_min``; defaults and their reasons in
         :class:`replicate.behaviour.vlmm.VLMM` (4, 0.01, 0.01, "matusita", 0).
@@ -143,6 +171,8 @@ class BehaviourModel(RequiresFit):
     vlmm_ : VLMM
     time_weight_ : float
         The timing weight used.
+    timing_floor_ : float
+        The smallest time step of a generated piece used, relative to its mean step.
     residual_ : AR2Process or None
         The residual process (zero mean), fitted to the members' misfits in the runs of
         consecutive pieces; None when ``residual_process`` is False, when there are too few
@@ -175,7 +205,7 @@ class BehaviourModel(RequiresFit):
 
     def __init__(self, n_groups: int | None = None, n_neighbours: int | None = None, every: int | None = None,
                  n_samples: int = 50, time_weight: float | None = None, group_components: int | float = 0.95,
-                 group_density: str = "gaussian", max_depth: int = 4, p_min: float | None = None, epsilon: float | None = None,
+                 group_density: str = "gaussian", timing_floor: float | None = None, max_depth: int = 4, p_min: float | None = None, epsilon: float | None = None,
                  divergence: str = "matusita", gamma_min: float = 0.0, residual_process: bool = True,
                  junction: str = "smooth"):
         self.n_groups = n_groups
@@ -185,6 +215,7 @@ class BehaviourModel(RequiresFit):
         self.time_weight = time_weight
         self.group_components = group_components
         self.group_density = group_density
+        self.timing_floor = timing_floor
         self.max_depth = max_depth
         self.p_min = p_min
         self.epsilon = epsilon
@@ -197,7 +228,7 @@ class BehaviourModel(RequiresFit):
         """The constructor's settings, as a dict."""
         return {k: getattr(self, k) for k in (
             "n_groups", "n_neighbours", "every", "n_samples", "time_weight", "group_components",
-            "group_density", "max_depth", "p_min", "epsilon", "divergence", "gamma_min", "residual_process", "junction")}
+            "group_density", "timing_floor", "max_depth", "p_min", "epsilon", "divergence", "gamma_min", "residual_process", "junction")}
 
     def fit(self, Y, fps: float, lengths=None) -> "BehaviourModel":
         """Learn the model from a trajectory.
@@ -226,6 +257,8 @@ class BehaviourModel(RequiresFit):
         lengths = sequence_lengths(lengths, len(Y))
         if self.group_density not in DENSITIES:
             raise InputError(f"group_density={self.group_density!r} must be one of {DENSITIES}")
+        if self.timing_floor is not None and not 0 <= self.timing_floor < 1:
+            raise InputError(f"timing_floor={self.timing_floor} must lie in [0, 1) (a fraction of the mean time step)")
         if self.n_groups is not None and int(self.n_groups) < 1:
             raise InputError(f"n_groups={self.n_groups} must be at least 1")
         K = 1 if self.n_groups is None else int(self.n_groups)
@@ -247,6 +280,8 @@ class BehaviourModel(RequiresFit):
         sub = extract_subtrajectories(Y, pieces, fps, self.n_samples)
         grouping = group_subtrajectories(sub.s.reshape(len(pieces), -1), K)
         self.time_weight_ = self._time_weight(Y, sub.delta)
+        self.timing_floor_ = (default_timing_floor(sub.delta) if self.timing_floor is None
+                              else float(self.timing_floor))
         vectors = sub.vectors(self.time_weight_)
         groups = [GroupModel(self.group_components, self.group_density).fit(vectors[grouping.labels == k], start_dims=Y.shape[1])
                   for k in range(K)]
@@ -386,7 +421,7 @@ class BehaviourModel(RequiresFit):
             start = end if junction == "condition" else None
             v = self.groups_[k].sample(rng=rng, start=start)
             s, delta = split_vector(v, d, self.n_samples, self.time_weight_)
-            piece = piece_to_frames(s, delta, self.fps_)
+            piece = piece_to_frames(s, delta, self.fps_, self.timing_floor_)
             if junction != "none" and end is not None:
                 piece = piece + _junction_correction(junction, len(piece), end - piece[0],
                                                      velocity - (piece[1] - piece[0]))
@@ -416,7 +451,7 @@ class BehaviourModel(RequiresFit):
         if self.residual_ is not None:
             arrays.update(residual_A1=self.residual_.A1, residual_A2=self.residual_.A2, residual_B0=self.residual_.B0)
         meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_, "time_weight": self.time_weight_,
-                "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
+                "timing_floor": self.timing_floor_, "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
                 "vlmm": self.vlmm_.to_dict()}
         return save_model(path, _KIND, arrays, meta)
 
@@ -436,6 +471,7 @@ class BehaviourModel(RequiresFit):
         model.groups_ = [GroupModel.from_arrays(arrays, f"group{k}_") for k in range(len(model.grouping_.variances))]
         model.vlmm_ = VLMM.from_dict(meta["vlmm"])
         model.fps_, model.d_, model.time_weight_ = float(meta["fps"]), int(meta["d"]), float(meta["time_weight"])
+        model.timing_floor_ = float(meta["timing_floor"])
         model.residual_ = (AR2Process(np.zeros(model.d_), arrays["residual_A1"], arrays["residual_A2"],
                                       arrays["residual_B0"]) if "residual_A1" in arrays else None)
         return model

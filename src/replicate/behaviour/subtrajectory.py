@@ -162,10 +162,15 @@ def extract_subtrajectories(Y, pieces, fps: float, n_samples: int = 50) -> SubTr
     return SubTrajectories(s, delta, pieces.astype(int), float(fps))
 
 
-def piece_to_frames(s, delta, fps: float) -> np.ndarray:
+def piece_to_frames(s, delta, fps: float, min_step: float = 0.0) -> np.ndarray:
     """Turn a resampled (possibly generated) piece back into frames.
 
     δ is first made monotone: shifted to start at 0, then replaced by its running maximum.
+    With ``min_step > 0``, each time step ``δ[i+1] - δ[i]`` is instead raised to at least
+    ``min_step`` times the mean step of the running maximum, and the steps are then scaled to
+    end where the running maximum does: a drawn δ that runs backwards in places (a Gaussian draw of timings
+    knows no order) then still passes every point at its own time, rather than crossing the
+    flat stretch of a running maximum, whose points merge into one, in no time.
     Resampled points whose δ lie within a thousandth of a frame of the previous one are
     merged (their mean point, at their mean time), since a spline cannot pass through two points
     at one time; the first and the last merged points are the piece's own ``s[0]`` and ``s[-1]``,
@@ -186,6 +191,9 @@ def piece_to_frames(s, delta, fps: float) -> np.ndarray:
     delta : (n_samples,) ndarray
         Timings in seconds (not weighted).
     fps : float
+    min_step : float
+        The smallest time step, as a fraction of the piece's mean step, in [0, 1); 0 (the
+        default) makes δ monotone by its running maximum alone.
 
     Returns
     -------
@@ -203,7 +211,15 @@ def piece_to_frames(s, delta, fps: float) -> np.ndarray:
         raise InputError(f"delta must be {len(s)} finite timings, one per point of s")
     if not fps > 0:
         raise InputError(f"fps={fps} must be positive")
-    delta = np.maximum.accumulate(delta - delta[0])
+    if not 0 <= min_step < 1:
+        raise InputError(f"min_step={min_step} must lie in [0, 1) (a fraction of the mean time step)")
+    delta = delta - delta[0]
+    end = delta.max()
+    if min_step > 0 and end > 0:
+        steps = np.maximum(np.diff(delta), min_step * end / (len(delta) - 1))
+        delta = np.r_[0.0, np.cumsum(steps) * (end / steps.sum())]
+    else:
+        delta = np.maximum.accumulate(delta)
     group = np.cumsum(np.r_[True, np.diff(delta) > 1e-3 / fps]) - 1
     count = np.bincount(group)
     if len(count) == 1:
