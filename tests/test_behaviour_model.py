@@ -186,27 +186,34 @@ def test_residual_models_are_exact(plain_model, junction, reach):
 
 
 def test_smooth_junctions_keep_the_position_and_the_velocity(plain_model):
-    """"smooth": each piece starts at the previous one's end with the previous one's last
-    velocity, the correction being the cubic Hermite blend of the gap over the first half of
-    the piece and of the velocity change over its first SMOOTH_FRAMES frames; the second half
-    of each piece is as drawn."""
+    """"smooth": each piece starts at the previous one's end, and both pieces bend to the mean
+    of their steps at the junction: the new piece by the cubic Hermite blend of the gap over its
+    first half and of its velocity change over its first SMOOTH_FRAMES frames, the previous one
+    by the mirrored velocity term over its last frames; the middle of each piece is as drawn."""
     model = plain_model
     smooth, _, starts = model.sample_pieces(2000, rng=4, junction="smooth")
     raw, _, starts2 = model.sample_pieces(2000, rng=4, junction="none")
     np.testing.assert_array_equal(starts, starts2)
-    diff = smooth - raw
-    np.testing.assert_array_equal(diff[:starts[1]], 0)
-    for a, b in zip(starts[1:-1], starts[2:]):
-        n = b - a + 1                                   # the piece's frames, its dropped end included
-        gap = diff[a]
-        velocity = smooth[a] - smooth[a - 1]            # the previous piece's last step
-        dv = velocity - (raw[a + 1] - raw[a])
+
+    def hermite(n):
         u = np.clip(2 * np.arange(n) / (n - 1), 0, 1)
         w = min(SMOOTH_FRAMES, (n - 1) / 2)
         v = np.clip(np.arange(n) / w, 0, 1)
-        expected = np.outer(2 * u ** 3 - 3 * u ** 2 + 1, gap) + np.outer(w * (v ** 3 - 2 * v ** 2 + v), dv)
-        np.testing.assert_allclose(diff[a:b], expected[:-1], atol=1e-9)
-        np.testing.assert_allclose(diff[a + (n - 1) // 2 + 1:b], 0, atol=1e-12)
+        return 2 * u ** 3 - 3 * u ** 2 + 1, w * (v ** 3 - 2 * v ** 2 + v)
+
+    # a piece's drawn frames, with its end (dropped from the output) where the next one starts
+    drawn = lambda k: np.vstack([raw[starts[k]:starts[k + 1]], smooth[starts[k + 1]]])
+    mean_step = lambda k: ((drawn(k - 1)[-1] - drawn(k - 1)[-2]) + (raw[starts[k] + 1] - raw[starts[k]])) / 2
+    for k in range(len(starts) - 2):
+        piece = drawn(k)
+        h00, h10 = hermite(len(piece))
+        expected = piece + np.outer(h10[::-1], (piece[-1] - piece[-2]) - mean_step(k + 1))
+        if k:
+            first = raw[starts[k] + 1] - raw[starts[k]]
+            expected += np.outer(h00, smooth[starts[k]] - raw[starts[k]]) + np.outer(h10, mean_step(k) - first)
+        np.testing.assert_allclose(smooth[starts[k]:starts[k + 1] + 1], expected, atol=1e-9)
+        middle = slice(starts[k] + (len(piece) - 1) // 2 + 1, starts[k + 1] - SMOOTH_FRAMES)
+        np.testing.assert_allclose(smooth[middle], raw[middle], atol=1e-12)
 
 
 def test_smooth_junctions_bend_less_than_early_ones(plain_model):

@@ -43,10 +43,11 @@ class GroupModel(RequiresFit):
         are a third of the group's and carry most of its spread, which a Gaussian spreads
         over short and long draws alike (on the real clip ``cap12_edit`` its generated frames
         kept a third of that group's mean square in the fourth mode, and the clip's modes 4
-        and 5 spread 0.71 and 0.79 times as wide as the data; 0.86 with kernels). Drawn
-        pieces then also keep their members' speed through the nodes: V1's junction/within
-        step ratio rose from 1.16 to 1.30 (the data's own: 2.1) and its held-out position fell
-        below that without residuals, so the Gaussian stays the default.
+        and 5 spread 0.71 and 0.79 times as wide as the data; 0.85 and 0.86 with kernels).
+        Drawn pieces then also keep their members' speed through the nodes: V1's
+        junction/within step ratio rose from 1.15 to 1.29 (the data's own: 2.1), and its
+        held-out position fell below that without residuals (0.725 against 0.730), so the
+        Gaussian stays the default.
 
     Attributes
     ----------

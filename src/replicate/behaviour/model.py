@@ -31,10 +31,11 @@ MIN_CONTEXT_COUNT = 3
 #: spread between 0.05 and 0.25; a timing as heavy as a point, 1, lowers the speed overlap of
 #: the recovery test from 0.83 to 0.76) while making the model independent of the units.
 TIME_SCALE = 0.1
-#: Frames over which a ``"smooth"`` junction turns the previous piece's velocity into the new
-#: piece's own. On V1, whose short pieces meet at speed, the acceleration power above 5 Hz was
-#: 1.59, 1.36, 1.23 and 1.19 times the data's at 2, 3, 4 and 6 frames (1.92 with no velocity
-#: matching); longer windows bend the pieces further from their data.
+#: Frames over which a ``"smooth"`` junction turns each piece's velocity into their mean. On V1,
+#: whose short pieces meet at speed, the acceleration power above 5 Hz was 1.59, 1.36, 1.23 and
+#: 1.19 times the data's at 2, 3, 4 and 6 frames (1.92 with no velocity matching; measured when
+#: the new piece alone took the previous one's velocity); longer windows bend the pieces further
+#: from their data.
 SMOOTH_FRAMES = 4
 #: The share of the training pieces' time steps (relative to their piece's mean step) below
 #: the smallest that a generated piece may take (:func:`default_timing_floor`).
@@ -99,6 +100,16 @@ def _junction_correction(junction: str, n: int, gap: np.ndarray, dv: np.ndarray)
     w = min(SMOOTH_FRAMES, (n - 1) / 2)
     v = np.clip(np.arange(n) / w, 0, 1)
     return (2 * u ** 3 - 3 * u ** 2 + 1)[:, None] * gap + (w * (v ** 3 - 2 * v ** 2 + v))[:, None] * dv
+
+
+def _ease_end(piece: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """``piece`` ``(n, d)`` with its last step changed by ``-dv`` over its last
+    :data:`SMOOTH_FRAMES` frames (at most half of it), its last frame kept: the mirror image of
+    ``"smooth"``'s velocity term in :func:`_junction_correction`."""
+    n = len(piece)
+    w = min(SMOOTH_FRAMES, (n - 1) / 2)
+    v = np.clip(np.arange(n) / w, 0, 1)
+    return piece + (w * (v ** 3 - 2 * v ** 2 + v))[::-1, None] * dv
 
 
 class BehaviourModel(RequiresFit):
@@ -360,12 +371,18 @@ class BehaviourModel(RequiresFit):
         Consecutive pieces share their junction frame; the previous piece's copy is dropped.
         How a piece meets the previous one's end ``e`` is ``junction``:
 
-        - ``"smooth"`` (default): the piece starts at ``e`` with the previous piece's last
-          velocity ``v`` (the junction is C¹): frame ``i`` gets ``h₀₀(u_i) (e - x_0) +
-          W h₁₀(i / W) (v - (x_1 - x_0))``, with the cubic Hermite bases ``h₀₀(u) = 2u³ - 3u² + 1``
-          and ``h₁₀(u) = u³ - 2u² + u`` (taken as 0 beyond ``u = 1``), ``u_i`` going from 0 at
-          the first frame to 1 half-way through the piece, and ``W`` = :data:`SMOOTH_FRAMES`
-          frames (at most half the piece). The second half stays as drawn.
+        - ``"smooth"`` (default): the piece starts at ``e``, and both pieces take the mean
+          ``v̄ = (v + x_1 - x_0) / 2`` of the previous piece's last step ``v`` and the new
+          piece's first as their step at the junction (which is C¹): frame ``i`` of the new
+          piece gets ``h₀₀(u_i) (e - x_0) + W h₁₀(i / W) (v̄ - (x_1 - x_0))``, and the previous
+          piece's frame ``j`` frames before its end ``W h₁₀(j / W) (v - v̄)``, with the cubic
+          Hermite bases ``h₀₀(u) = 2u³ - 3u² + 1`` and ``h₁₀(u) = u³ - 2u² + u`` (taken as 0
+          beyond ``u = 1``), ``u_i`` going from 0 at the first frame to 1 half-way through the
+          piece, and ``W`` = :data:`SMOOTH_FRAMES` frames (at most half the piece). Meeting
+          halfway keeps the fast last step into a node (a drawn piece keeps its members'),
+          from being carried into the next piece: the junction/within step ratio fell from
+          1.26 to 1.18 on the real clip ``cap12_edit``, and from 1.36 to 1.28 there with
+          kernel groups.
         - ``"early"``: as ``"linear"``, but ``w_i`` falls to 0 half-way through the piece, so
           the correction leaves the second half as drawn; the velocity jumps at the junction
           (on V1, the acceleration power above 5 Hz was 1.9 times the data's).
@@ -423,6 +440,11 @@ class BehaviourModel(RequiresFit):
             s, delta = split_vector(v, d, self.n_samples, self.time_weight_)
             piece = piece_to_frames(s, delta, self.fps_, self.timing_floor_)
             if junction != "none" and end is not None:
+                if junction == "smooth":
+                    # both pieces bend to the mean of their velocities at the junction
+                    target = (velocity + piece[1] - piece[0]) / 2
+                    frames[-1] = _ease_end(np.vstack([frames[-1], end]), velocity - target)[:-1]
+                    velocity = target
                 piece = piece + _junction_correction(junction, len(piece), end - piece[0],
                                                      velocity - (piece[1] - piece[0]))
             end, velocity = piece[-1], piece[-1] - piece[-2]
