@@ -30,7 +30,7 @@ from .errors import InputError
 from .pipeline import MODELS, fit_models, generate, score, significance
 
 __all__ = ["evaluate", "fit", "run_seed", "assemble", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
-           "KINDS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES"]
+           "TARGETS", "targets_met", "KINDS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES"]
 
 #: Share of the frames the models are trained on, for held-out scores without a second take.
 TRAIN_SHARE = 0.6
@@ -41,6 +41,23 @@ RARE = 0.05
 DISPERSION_MODES = 6
 #: Generated frames per generator that the default number of seeds reaches (:func:`default_n_seeds`).
 MIN_GENERATED_FRAMES = 6000
+
+
+#: Issue 10's targets for our generated trajectories: acceleration power above 5 Hz against the
+#: training's (``jitter``), the junction/within step ratio (``junction``), and the spread of each
+#: of the first :data:`DISPERSION_MODES` modes against the training's (``spread``); closed ranges.
+TARGETS = {"jitter": (0.7, 1.3), "junction": (0.0, 1.3), "spread": (0.85, 1.15)}
+
+
+def targets_met(results: dict) -> dict[str, bool]:
+    """Which of issue 10's targets our model meets in a ``results.json`` dict (:func:`evaluate`):
+    those of :data:`TARGETS`, and ``position``, a held-out position overlap with the junction
+    and residual corrections at least that of the pieces laid end to end without them."""
+    within = lambda x, key: TARGETS[key][0] <= x <= TARGETS[key][1]
+    c, held = results["claims"], results["scores"]["heldout"]
+    return {"jitter": within(c["jitter_ours"], "jitter"), "junction": within(c["jump_ratio_ours"], "junction"),
+            "spread": all(within(x, "spread") for x in results["dispersion"]["ours"]),
+            "position": held["ours"]["position"]["mean"] >= held["ours_no_residuals"]["position"]["mean"]}
 
 
 def default_n_seeds(n_frames: int) -> int:
@@ -343,7 +360,8 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
         "frames": len(Y), "fps": float(fps), "d": Y.shape[1],
         "params": {"n_groups": bm.n_groups_, "n_neighbours": seg.n_neighbours, "every": seg.every,
                    "p_min": bm.vlmm_.p_min, "epsilon": bm.vlmm_.epsilon, "time_weight": bm.time_weight_,
-                   "timing_floor": bm.timing_floor_, "group_density": bm.group_density, "n_seeds": n_seeds, "seed": seed, "pairs": pairs, "junction": junction},
+                   "timing_floor": bm.timing_floor_, "group_density": bm.group_density,
+                   "n_seeds": n_seeds, "seed": seed, "pairs": pairs, "junction": junction},
         "heldout": heldout,
         "scores": {side: _table(s) for side, s in scores.items()},
         "claims": {

@@ -136,8 +136,8 @@ class GroupModel(RequiresFit):
             is the first point's rows of the modes and ``r`` the part of the first point the
             kept modes do not model (isotropic, with the members' residual variance
             :attr:`start_residual_var_`), ``b`` taken as Gaussian whatever the ``density``
-            (the kernel density's own mean and variance): mean ``μ + K (start - m_0 - A μ)`` and covariance
-            ``Λ - K A Λ`` with ``K = Λ Aᵀ (A Λ Aᵀ + σ² I)⁻¹``. The piece then starts within
+            (the kernel density's own mean and variance): mean ``μ + K (start - m_0 - A μ)``
+            and covariance ``Λ - K A Λ`` with ``K = Λ Aᵀ (A Λ Aᵀ + σ² I)⁻¹``. The piece then starts within
             about ``σ`` of ``start``; the caller closes what is left.
 
         Returns

@@ -87,6 +87,15 @@ def _plain(settings: dict) -> dict:
     return {k: v.item() if isinstance(v, np.generic) else v for k, v in settings.items()}
 
 
+def _velocity_weights(n: int) -> np.ndarray:
+    """``W h₁₀(i / W)`` for the ``n`` frames of a piece, ``W`` = :data:`SMOOTH_FRAMES` (at most half
+    the piece): added times ``dv`` from a piece's start, they change its first step by about
+    ``dv`` and leave the frames from ``W`` on as they were; see :meth:`BehaviourModel.sample_pieces`."""
+    w = min(SMOOTH_FRAMES, (n - 1) / 2)
+    v = np.clip(np.arange(n) / w, 0, 1)
+    return w * (v ** 3 - 2 * v ** 2 + v)
+
+
 def _junction_correction(junction: str, n: int, gap: np.ndarray, dv: np.ndarray) -> np.ndarray:
     """The ``(n, d)`` correction that makes a piece of ``n >= 2`` frames start ``gap`` away from
     its first frame (and, for ``"smooth"``, with its first step changed by ``dv``); see
@@ -97,19 +106,7 @@ def _junction_correction(junction: str, n: int, gap: np.ndarray, dv: np.ndarray)
     u = np.clip(2 * t, 0, 1)
     if junction != "smooth":                           # "early", and what "condition" leaves
         return (1 - u)[:, None] * gap
-    w = min(SMOOTH_FRAMES, (n - 1) / 2)
-    v = np.clip(np.arange(n) / w, 0, 1)
-    return (2 * u ** 3 - 3 * u ** 2 + 1)[:, None] * gap + (w * (v ** 3 - 2 * v ** 2 + v))[:, None] * dv
-
-
-def _ease_end(piece: np.ndarray, dv: np.ndarray) -> np.ndarray:
-    """``piece`` ``(n, d)`` with its last step changed by ``-dv`` over its last
-    :data:`SMOOTH_FRAMES` frames (at most half of it), its last frame kept: the mirror image of
-    ``"smooth"``'s velocity term in :func:`_junction_correction`."""
-    n = len(piece)
-    w = min(SMOOTH_FRAMES, (n - 1) / 2)
-    v = np.clip(np.arange(n) / w, 0, 1)
-    return piece + (w * (v ** 3 - 2 * v ** 2 + v))[::-1, None] * dv
+    return (2 * u ** 3 - 3 * u ** 2 + 1)[:, None] * gap + _velocity_weights(n)[:, None] * dv
 
 
 class BehaviourModel(RequiresFit):
@@ -216,7 +213,8 @@ class BehaviourModel(RequiresFit):
 
     def __init__(self, n_groups: int | None = None, n_neighbours: int | None = None, every: int | None = None,
                  n_samples: int = 50, time_weight: float | None = None, group_components: int | float = 0.95,
-                 group_density: str = "gaussian", timing_floor: float | None = None, max_depth: int = 4, p_min: float | None = None, epsilon: float | None = None,
+                 group_density: str = "gaussian", timing_floor: float | None = None, max_depth: int = 4,
+                 p_min: float | None = None, epsilon: float | None = None,
                  divergence: str = "matusita", gamma_min: float = 0.0, residual_process: bool = True,
                  junction: str = "smooth"):
         self.n_groups = n_groups
@@ -239,7 +237,8 @@ class BehaviourModel(RequiresFit):
         """The constructor's settings, as a dict."""
         return {k: getattr(self, k) for k in (
             "n_groups", "n_neighbours", "every", "n_samples", "time_weight", "group_components",
-            "group_density", "timing_floor", "max_depth", "p_min", "epsilon", "divergence", "gamma_min", "residual_process", "junction")}
+            "group_density", "timing_floor", "max_depth", "p_min", "epsilon", "divergence", "gamma_min",
+            "residual_process", "junction")}
 
     def fit(self, Y, fps: float, lengths=None) -> "BehaviourModel":
         """Learn the model from a trajectory.
@@ -269,7 +268,8 @@ class BehaviourModel(RequiresFit):
         if self.group_density not in DENSITIES:
             raise InputError(f"group_density={self.group_density!r} must be one of {DENSITIES}")
         if self.timing_floor is not None and not 0 <= self.timing_floor < 1:
-            raise InputError(f"timing_floor={self.timing_floor} must lie in [0, 1) (a fraction of the mean time step)")
+            raise InputError(f"timing_floor={self.timing_floor} must lie in [0, 1) "
+                             "(a fraction of the mean time step)")
         if self.n_groups is not None and int(self.n_groups) < 1:
             raise InputError(f"n_groups={self.n_groups} must be at least 1")
         K = 1 if self.n_groups is None else int(self.n_groups)
@@ -294,7 +294,8 @@ class BehaviourModel(RequiresFit):
         self.timing_floor_ = (default_timing_floor(sub.delta) if self.timing_floor is None
                               else float(self.timing_floor))
         vectors = sub.vectors(self.time_weight_)
-        groups = [GroupModel(self.group_components, self.group_density).fit(vectors[grouping.labels == k], start_dims=Y.shape[1])
+        groups = [GroupModel(self.group_components, self.group_density).fit(vectors[grouping.labels == k],
+                                                                            start_dims=Y.shape[1])
                   for k in range(K)]
         # a one-member group varies its member as the nearest group with members varies: on the
         # 317-frame V1 replaying it verbatim put 5% of the generated frames on training frames
@@ -442,8 +443,9 @@ class BehaviourModel(RequiresFit):
             if junction != "none" and end is not None:
                 if junction == "smooth":
                     # both pieces bend to the mean of their velocities at the junction
+                    # (the previous piece, mirrored: its end frame, dropped from frames, keeps weight 0)
                     target = (velocity + piece[1] - piece[0]) / 2
-                    frames[-1] = _ease_end(np.vstack([frames[-1], end]), velocity - target)[:-1]
+                    frames[-1] = frames[-1] + _velocity_weights(len(frames[-1]) + 1)[:0:-1, None] * (velocity - target)
                     velocity = target
                 piece = piece + _junction_correction(junction, len(piece), end - piece[0],
                                                      velocity - (piece[1] - piece[0]))
@@ -473,7 +475,8 @@ class BehaviourModel(RequiresFit):
         if self.residual_ is not None:
             arrays.update(residual_A1=self.residual_.A1, residual_A2=self.residual_.A2, residual_B0=self.residual_.B0)
         meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_, "time_weight": self.time_weight_,
-                "timing_floor": self.timing_floor_, "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
+                "timing_floor": self.timing_floor_,
+                "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
                 "vlmm": self.vlmm_.to_dict()}
         return save_model(path, _KIND, arrays, meta)
 

@@ -168,9 +168,9 @@ def piece_to_frames(s, delta, fps: float, min_step: float = 0.0) -> np.ndarray:
     δ is first made monotone: shifted to start at 0, then replaced by its running maximum.
     With ``min_step > 0``, each time step ``δ[i+1] - δ[i]`` is instead raised to at least
     ``min_step`` times the mean step of the running maximum, and the steps are then scaled to
-    end where the running maximum does: a drawn δ that runs backwards in places (a Gaussian draw of timings
-    knows no order) then still passes every point at its own time, rather than crossing the
-    flat stretch of a running maximum, whose points merge into one, in no time.
+    end where the running maximum does: a drawn δ that runs backwards in places (a Gaussian
+    draw of timings knows no order) then still passes every point at its own time, rather than
+    crossing the flat stretch of a running maximum, whose points merge into one, in no time.
     Resampled points whose δ lie within a thousandth of a frame of the previous one are
     merged (their mean point, at their mean time), since a spline cannot pass through two points
     at one time; the first and the last merged points are the piece's own ``s[0]`` and ``s[-1]``,
