@@ -291,7 +291,7 @@ def test_no_piece_or_context_crosses_a_sequence_boundary(source):
     (np.random.default_rng(0).standard_normal((100, 3)), FPS, {"timing_floor": 1.0},
      r"timing_floor=1.0 must lie in \[0, 1\)"),
     (np.random.default_rng(0).standard_normal((100, 3)), FPS, {"group_density": "kde"},
-     r"group_density='kde' must be one of \('gaussian', 'kernel'\)"),
+     r"group_density='kde' must be one of \('gaussian', 'kernel', 'duration', 'auto'\)"),
 ])
 def test_bad_input(Y, fps, kwargs, match):
     lengths = kwargs.pop("lengths", None)
@@ -339,15 +339,15 @@ def test_settings_come_from_the_data_and_the_paper_preset_stays():
 
 
 def test_the_timing_floor_comes_from_the_training_pieces(source, tmp_path):
-    """The smallest step of a drawn piece's timings is the 5% quantile of the training pieces'
-    own steps, each relative to its piece's mean step; saved with the model."""
+    """The smallest step of a drawn piece's timings is the smallest of the training pieces' own
+    steps, each relative to its piece's mean step; saved with the model."""
     from replicate.behaviour.model import default_timing_floor
     from replicate.behaviour.subtrajectory import extract_subtrajectories
 
     model = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(source[0], FPS)
     delta = extract_subtrajectories(source[0], model.pieces_, FPS).delta
     steps = np.diff(delta, axis=1)
-    expected = np.quantile(steps / steps.mean(axis=1, keepdims=True), 0.05)
+    expected = (steps / steps.mean(axis=1, keepdims=True)).min()
     assert model.timing_floor_ == pytest.approx(expected) == default_timing_floor(delta)
     assert 0 < model.timing_floor_ < 1
     model.save(tmp_path / "floor")
@@ -363,6 +363,39 @@ def test_kernel_groups_sample_reproducibly_and_survive_save_load(source, tmp_pat
     model.save(tmp_path / "kernel")
     loaded = BehaviourModel.load(tmp_path / "kernel")
     assert loaded.group_density == "kernel"
+    np.testing.assert_array_equal(loaded.sample(800, rng=4)[0], model.sample(800, rng=4)[0])
+
+
+def test_auto_groups_take_their_durations_from_the_members_where_they_are_not_normal(tmp_path):
+    """By default a group of 8 or more members whose durations Shapiro-Wilk rejects as normal
+    (p < 0.01) draws its durations from its members, every other group from the paper's
+    Gaussian; the choice is saved with the model."""
+    from scipy.stats import shapiro
+
+    from replicate.behaviour.subtrajectory import extract_subtrajectories
+
+    # short nods and, now and then, a long look-away: skewed durations
+    rng = np.random.default_rng(3)
+    frames, t0 = [np.zeros((1, 2))], 0
+    for k in range(90):
+        n = 70 if k % 9 == 4 else int(rng.integers(8, 13))
+        t = np.arange(1, n + 1) / n
+        a = 6.0 if n == 70 else 1 + 0.2 * rng.standard_normal()
+        frames.append(np.c_[a * np.sin(np.pi * t), (k % 3) * np.sin(2 * np.pi * t)])
+    Y = np.concatenate(frames) + 0.01 * rng.standard_normal((sum(map(len, frames)), 2))
+    model = BehaviourModel(n_groups=4).fit(Y, FPS)
+    durations = extract_subtrajectories(Y, model.pieces_, FPS).delta[:, -1]
+    chosen = []
+    for k, g in enumerate(model.groups_):
+        d = durations[model.labels_ == k]
+        expected = "duration" if len(d) >= 8 and np.ptp(d) > 0 and shapiro(d).pvalue < 0.01 else "gaussian"
+        assert g.density == expected, (k, len(d))
+        assert len(g.durations_) == (len(d) if expected == "duration" else 0)
+        chosen.append(expected)
+    assert "duration" in chosen
+    model.save(tmp_path / "auto")
+    loaded = BehaviourModel.load(tmp_path / "auto")
+    assert loaded.group_density == "auto" and [g.density for g in loaded.groups_] == chosen
     np.testing.assert_array_equal(loaded.sample(800, rng=4)[0], model.sample(800, rng=4)[0])
 
 

@@ -67,7 +67,7 @@ def test_sampling_is_deterministic_for_a_seed():
     assert not np.array_equal(model.sample(rng=7), model.sample(rng=8))
 
 
-@pytest.mark.parametrize("density", ["kernel", "gaussian"])
+@pytest.mark.parametrize("density", ["kernel", "gaussian", "duration"])
 @pytest.mark.parametrize("n_components", [0.9, 2, None])
 def test_round_trip_many_groups_in_one_file(tmp_path, n_components, density):
     X = low_rank_gaussian(40, seed=4)[0]
@@ -81,6 +81,7 @@ def test_round_trip_many_groups_in_one_file(tmp_path, n_components, density):
         again = GroupModel.from_arrays(loaded, f"group{k}_")
         assert again.n_components == n_components and again.n_members_ == g.n_members_
         assert again.density == density and again.bandwidth_ == g.bandwidth_
+        np.testing.assert_array_equal(again.durations_, g.durations_)
         np.testing.assert_array_equal(again.sample(3, rng=5), g.sample(3, rng=5))
 
 
@@ -222,5 +223,25 @@ def test_a_long_excursion_keeps_its_share_of_a_groups_frames():
 
     data = frame_weighted_mean_square(sub.vectors(weight))
     kept = {density: frame_weighted_mean_square(GroupModel(density=density).fit(sub.vectors(weight)).sample(4000, rng=2)) / data
-            for density in ("kernel", "gaussian")}
-    assert kept["kernel"] > 0.7 and kept["gaussian"] < 0.5, kept
+            for density in ("kernel", "duration", "gaussian")}
+    assert kept["kernel"] > 0.7 and kept["duration"] > 0.7 and kept["gaussian"] < 0.5, kept
+
+
+def test_duration_draws_take_a_members_duration_and_the_gaussian_given_it():
+    """density="duration": every draw's last timing is one of the members' (all modes kept, so
+    exactly, up to the residual floor), each member's about equally often, and the rest is the
+    conditional of the group's Gaussian given it (mean and covariance in closed form)."""
+    X = skewed_group(n=60, seed=2)
+    model = GroupModel(None, density="duration").fit(X)
+    np.testing.assert_array_equal(model.durations_, X[:, -1])
+    v = model.sample(60000, rng=4)
+    which = np.abs(v[:, -1:] - X[None, :, -1]).argmin(axis=1)
+    np.testing.assert_allclose(v[:, -1], X[which, -1], atol=1e-5)
+    assert np.bincount(which, minlength=60).min() > 0.8 * 1000
+    lam, a = np.diag(model.b_var_), model.pca_.components_[:, -1]
+    gain = lam @ a / (a @ lam @ a + model.duration_residual_var_)
+    b = model.pca_.transform(v)
+    expected = model.b_mean_ + np.outer(X[which, -1] - model.mean_[-1] - a @ model.b_mean_, gain)
+    cov = lam - np.outer(gain, a @ lam)
+    np.testing.assert_allclose(b.mean(axis=0), expected.mean(axis=0), atol=0.03)
+    assert np.linalg.norm(np.cov((b - expected).T) - cov) / np.linalg.norm(cov) < 0.05

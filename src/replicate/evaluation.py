@@ -283,7 +283,8 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
           (:func:`replicate.measures.piece_weighted_spread`), what a group model that weighs its
           members equally can reach; and ``reference``, the held-out data's spread against the
           training data's, how far two samples of the behaviour differ;
-        - ``groups``: ``sizes`` (members per group), ``visited`` (groups our first generated
+        - ``groups``: ``sizes`` (members per group), ``densities`` (what each group draws from,
+          :class:`replicate.behaviour.groups.GroupModel`), ``visited`` (groups our first generated
           trajectory uses), ``unvisited_share`` (the unvisited groups' share of the training
           pieces), ``p_unvisited`` (per group, the VLMM's probability that a label sequence as
           long as that trajectory's never draws it, by :func:`miss_probabilities`) and
@@ -377,7 +378,7 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
         "dispersion": {**{m: means[f"dispersion_{m}"].tolist() for m in MODELS},
                        "piece_weighted": measures.piece_weighted_spread(Y, bm.pieces_).tolist(),
                        "reference": measures.dispersion(held, train).tolist()},
-        "groups": {"sizes": sizes.tolist(), "visited": len(visited),
+        "groups": {"sizes": sizes.tolist(), "densities": [g.density for g in bm.groups_], "visited": len(visited),
                    "unvisited_share": float(sizes[unvisited].sum() / sizes.sum()),
                    "p_unvisited": p_miss.tolist(),
                    "unexpected_unvisited": [int(k) for k in unvisited if p_miss[k] < RARE]},

@@ -12,7 +12,20 @@ __all__ = ["GroupModel", "DENSITIES", "split_vector"]
 
 
 #: Densities a group can draw its parameters ``b`` from (see :class:`GroupModel`).
-DENSITIES = ("gaussian", "kernel")
+DENSITIES = ("gaussian", "kernel", "duration")
+
+
+def _posterior(variances: np.ndarray, A: np.ndarray, noise: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gain ``K`` ``(n_modes, n_obs)`` and a square root ``(n_modes, n_modes)`` of the posterior
+    covariance of ``b ~ N(μ, diag(variances))`` observed as ``A b + r``, ``r ~ N(0, noise I)``,
+    ``A`` ``(n_obs, n_modes)``: ``K = Λ Aᵀ (A Λ Aᵀ + σ² I)⁻¹`` and ``Λ - K A Λ`` (Bishop 2006,
+    section 2.3.3)."""
+    lam = np.diag(variances)
+    S = A @ lam @ A.T + noise * np.eye(len(A))
+    K = np.linalg.solve(S, A @ lam).T
+    cov = lam - K @ A @ lam
+    w, V = np.linalg.eigh((cov + cov.T) / 2)
+    return K, V * np.sqrt(np.clip(w, 0, None))
 
 
 class GroupModel(RequiresFit):
@@ -30,7 +43,7 @@ class GroupModel(RequiresFit):
         explain 95 % of the group's variance, the usual choice for statistical models of
         appearance (and never more than ``n_members - 1`` modes); the left-over 5 % is the
         residual ``R``, which sampling omits.
-    density : {"gaussian", "kernel"}, default "gaussian"
+    density : {"gaussian", "kernel", "duration"}, default "gaussian"
         What ``b`` is drawn from. ``"gaussian"`` is the paper's: the diagonal Gaussian of the
         members' mean and variance. ``"kernel"`` is a Gaussian kernel density on the members
         with its variance corrected (Silverman 1986, section 6.4.1): pick a member ``b_i`` at
@@ -46,8 +59,14 @@ class GroupModel(RequiresFit):
         and 5 spread 0.71 and 0.79 times as wide as the data; 0.85 and 0.86 with kernels).
         Drawn pieces then also keep their members' speed through the nodes: V1's
         junction/within step ratio rose from 1.15 to 1.29 (the data's own: 2.1), and its
-        held-out position fell below that without residuals (0.725 against 0.730), so the
-        Gaussian stays the default.
+        held-out position fell below that without residuals (0.725 against 0.730).
+        ``"duration"`` keeps the Gaussian but takes the piece's duration from the members: it
+        picks a member's duration ``D_i`` at random and draws ``b`` from the Gaussian given
+        that the piece's last timing is ``D_i`` (within the residual the kept modes leave of
+        the members' last timings, as :meth:`conditional` does for a start). The long pieces
+        then come as often as among the members, each with the excursion the Gaussian's
+        regression on duration gives it; :class:`replicate.behaviour.BehaviourModel` chooses
+        it for the groups whose durations are not normal.
 
     Attributes
     ----------
@@ -65,6 +84,11 @@ class GroupModel(RequiresFit):
         :meth:`borrow`).
     bandwidth_ : float
         The kernel density's ``h`` (0 without kernels).
+    durations_ : (n_durations,) ndarray
+        The members' last timings (times the time weight), which ``density="duration"`` draws
+        from; none for the other densities, a single member, or after :meth:`borrow`.
+    duration_residual_var_ : float
+        Mean squared error of the members' last timings as the kept modes reproduce them.
     start_residual_var_ : float
         Mean squared error, per coordinate, of the members' first points as the kept modes
         reproduce them: the noise ``σ²`` of conditioning on a start (:meth:`sample`).
@@ -108,13 +132,16 @@ class GroupModel(RequiresFit):
         kernels = self.density == "kernel" and len(X) > 1 and len(self.b_var_)
         self.b_members_ = b if kernels else np.zeros((0, len(self.b_var_)))
         self.bandwidth_ = float(len(X) ** (-1 / (len(self.b_var_) + 4))) if kernels else 0.0
-        # what the kept modes miss of the first points, per coordinate; floored so that the
-        # posterior is defined when the modes reproduce the members exactly
+        durations = self.density == "duration" and len(X) > 1 and len(self.b_var_)
+        self.durations_ = X[:, -1].copy() if durations else np.zeros(0)
+        # what the kept modes miss of the first points, per coordinate, and of the last timing;
+        # floored so that the posteriors are defined when the modes reproduce the members exactly
         d = X.shape[1] if start_dims is None else int(start_dims)
-        err = (X - self.pca_.inverse_transform(b))[:, :d]
+        err = X - self.pca_.inverse_transform(b)
         floor = 1e-12 * max(self.pca_.total_variance_ / X.shape[1], np.finfo(float).tiny)
-        self.start_residual_var_ = max(float(np.mean(err ** 2)), floor)
-        self._gain = None
+        self.start_residual_var_ = max(float(np.mean(err[:, :d] ** 2)), floor)
+        self.duration_residual_var_ = max(float(np.mean(err[:, -1] ** 2)), floor)
+        self._gain = self._duration_gain = None
         return self
 
     @property
@@ -153,7 +180,15 @@ class GroupModel(RequiresFit):
         """
         rng = np.random.default_rng(rng)
         m = 1 if n is None else int(n)
-        if start is None or not len(self.b_var_):
+        if start is None and len(self.durations_):
+            if self._duration_gain is None:
+                self._duration_gain = _posterior(self.b_var_, self.pca_.components_[:, -1:].T,
+                                                 self.duration_residual_var_)
+            K, root = self._duration_gain
+            end = self.durations_[rng.integers(len(self.durations_), size=m)]
+            shift = (end - self.pca_.mean_[-1] - self.pca_.components_[:, -1] @ self.b_mean_)[:, None] * K.T
+            v = self.pca_.inverse_transform(self.b_mean_ + shift + rng.standard_normal((m, len(self.b_var_))) @ root.T)
+        elif start is None or not len(self.b_var_):
             z = rng.standard_normal((m, len(self.b_var_))) * np.sqrt(self.b_var_)
             if len(self.b_members_):
                 h = self.bandwidth_
@@ -176,25 +211,21 @@ class GroupModel(RequiresFit):
         self.pca_.components_, self.pca_.variances_ = other.pca_.components_.copy(), other.pca_.variances_.copy()
         self.b_mean_, self.b_var_ = np.zeros(len(other.b_var_)), other.b_var_.copy()
         self.b_members_, self.bandwidth_ = np.zeros((0, len(self.b_var_))), 0.0
+        self.durations_ = np.zeros(0)
         self.start_residual_var_ = other.start_residual_var_
-        self._gain = None
+        self.duration_residual_var_ = other.duration_residual_var_
+        self._gain = self._duration_gain = None
         return self
 
     def conditional(self, start) -> tuple[np.ndarray, np.ndarray]:
-        """Posterior mean ``(n_modes,)`` and Cholesky factor ``(n_modes, n_modes)`` of ``b`` given
+        """Posterior mean ``(n_modes,)`` and a square root ``(n_modes, n_modes)`` of the covariance of ``b`` given
         the first point ``start`` (see :meth:`sample`)."""
         start = np.asarray(start, float)
         d = len(start)
         if self._gain is None or self._gain[0].shape[1] != d:
-            lam = np.diag(self.b_var_)
             A = self.pca_.components_[:, :d].T                                   # (d, n_modes)
-            S = A @ lam @ A.T + self.start_residual_var_ * np.eye(d)
-            K = np.linalg.solve(S, A @ lam).T                                    # (n_modes, d)
-            cov = lam - K @ A @ lam
-            cov = (cov + cov.T) / 2
-            w, V = np.linalg.eigh(cov)
-            self._gain = (K, A, V * np.sqrt(np.clip(w, 0, None)))
-        K, A, chol = self._gain
+            self._gain = (*_posterior(self.b_var_, A, self.start_residual_var_), A)
+        K, chol, A = self._gain
         shift = K @ (start - self.pca_.mean_[:d] - A @ self.b_mean_)
         # a start unlike any member's would extrapolate the piece far beyond its group: keep
         # the posterior mean within the group's typical radius (sqrt(n_modes) standard
@@ -211,6 +242,8 @@ class GroupModel(RequiresFit):
         return {**self.pca_.to_arrays(prefix + "pca_"),
                 prefix + "b_mean": self.b_mean_, prefix + "b_var": self.b_var_,
                 prefix + "b_members": self.b_members_, prefix + "bandwidth": np.array(self.bandwidth_),
+                prefix + "durations": self.durations_,
+                prefix + "duration_residual_var": np.array(self.duration_residual_var_),
                 prefix + "density": np.array(self.density),
                 prefix + "n_members": np.array(self.n_members_),
                 prefix + "start_residual_var": np.array(self.start_residual_var_),
@@ -233,7 +266,9 @@ class GroupModel(RequiresFit):
         model.bandwidth_ = float(arrays[prefix + "bandwidth"])
         model.n_members_ = int(arrays[prefix + "n_members"])
         model.start_residual_var_ = float(arrays[prefix + "start_residual_var"])
-        model._gain = None
+        model.durations_ = np.asarray(arrays[prefix + "durations"], float)
+        model.duration_residual_var_ = float(arrays[prefix + "duration_residual_var"])
+        model._gain = model._duration_gain = None
         return model
 
 

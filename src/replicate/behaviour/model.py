@@ -18,7 +18,8 @@ from .segmentation import Segmentation, segment
 from .subtrajectory import extract_subtrajectories, piece_to_frames
 from .vlmm import VLMM
 
-__all__ = ["BehaviourModel", "JUNCTIONS", "PAPER", "default_n_groups", "default_p_min", "default_timing_floor"]
+__all__ = ["BehaviourModel", "JUNCTIONS", "PAPER", "default_group_density", "default_n_groups", "default_p_min",
+           "default_timing_floor"]
 
 _KIND = "BehaviourModel"
 #: Pieces per group that the data-driven ``K`` aims at (:func:`default_n_groups`).
@@ -37,9 +38,9 @@ TIME_SCALE = 0.1
 #: the new piece alone took the previous one's velocity); longer windows bend the pieces further
 #: from their data.
 SMOOTH_FRAMES = 4
-#: The share of the training pieces' time steps (relative to their piece's mean step) below
-#: the smallest that a generated piece may take (:func:`default_timing_floor`).
-TIMING_FLOOR_QUANTILE = 0.05
+#: Members a group needs, and the level at which Shapiro-Wilk must reject normal durations, for
+#: its pieces to take their durations from the members (:func:`default_group_density`).
+DURATION_TEST_MEMBERS, DURATION_TEST_LEVEL = 8, 0.01
 #: Frames the residual process runs before its output is used, to forget its zero start.
 RESIDUAL_BURN_IN = 100
 #: The paper's fixed settings, the raw timings of its sub-trajectory vectors, its Gaussian groups, and
@@ -48,6 +49,8 @@ PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0, "gr
          "timing_floor": 0.0}
 #: How generated pieces meet (see :meth:`BehaviourModel.sample`).
 JUNCTIONS = ("smooth", "early", "linear", "condition", "none")
+#: What ``BehaviourModel(group_density=...)`` accepts: a group density, or "auto".
+GROUP_DENSITIES = DENSITIES + ("auto",)
 
 
 def default_n_groups(n_pieces: int) -> int:
@@ -68,7 +71,12 @@ def default_p_min(n_labels: int) -> float:
 
 def default_timing_floor(delta: np.ndarray) -> float:
     """The smallest time step of a generated piece, relative to its mean step, from the data: the
-    :data:`TIMING_FLOOR_QUANTILE` quantile of the training pieces' own steps relative to theirs.
+    smallest of the training pieces' own steps relative to theirs (0.07-0.16 on the book's
+    videos), so that a piece drawn with its member's timings keeps them.
+
+    A higher floor slows the fastest stretches of every piece: at the 5% quantile of the steps
+    (0.24-0.28), pieces drawn with their members' timings kept 0.58 of the real clip
+    ``cap12_edit``'s acceleration power above 5 Hz, against 0.72 with no floor.
 
     Parameters
     ----------
@@ -78,8 +86,45 @@ def default_timing_floor(delta: np.ndarray) -> float:
     steps = np.diff(delta, axis=1)
     mean = steps.mean(axis=1, keepdims=True)
     ratio = steps / np.where(mean > 0, mean, 1.0)
-    # a quantile reaches 1 only for pieces crossed at a uniform pace; half the mean step is floor enough
-    return float(np.clip(np.quantile(ratio, TIMING_FLOOR_QUANTILE), 0.0, 0.5))
+    # the smallest step reaches 1 only for pieces crossed at a uniform pace; half the mean step is floor enough
+    return float(np.clip(ratio.min(), 0.0, 0.5))
+
+
+def default_group_density(durations: np.ndarray) -> str:
+    """A group's density from its members' durations: ``"duration"`` where they are not normal,
+    ``"gaussian"`` (the paper's) elsewhere.
+
+    A Gaussian's durations are symmetric about their mean, and the excursion that goes with a
+    duration is its linear regression. Measured durations are often skewed: a group of short
+    glances and one long look-away. There the Gaussian draws as many long pieces as short
+    ones, of middling excursion, and the look-away's frames (a third of the group's, and most
+    of its spread) are lost: on the real clip ``cap12_edit`` modes 4 and 5 spread 0.71 and 0.79
+    times as wide as the data. So a group of at least :data:`DURATION_TEST_MEMBERS` members
+    whose durations Shapiro-Wilk's test rejects as normal at :data:`DURATION_TEST_LEVEL` takes
+    each piece's duration from a member (:class:`replicate.behaviour.groups.GroupModel`,
+    ``density="duration"``). Groups with durations a Gaussian fits keep the paper's model: on
+    V1, whose groups pass, drawing every group's durations from its members put its held-out
+    position below that without residuals and raised its junction/within step ratio from
+    1.15 to 1.41.
+
+    Parameters
+    ----------
+    durations : (n_members,) ndarray
+        The members' durations (any unit).
+
+    Examples
+    --------
+    >>> default_group_density(np.r_[np.full(9, 0.4), 3.0] + np.arange(10) * 0.01)
+    'duration'
+    >>> default_group_density(np.linspace(0.3, 0.5, 10))
+    'gaussian'
+    """
+    from scipy.stats import shapiro
+
+    durations = np.asarray(durations, float)
+    if len(durations) < DURATION_TEST_MEMBERS or np.ptp(durations) == 0:
+        return "gaussian"
+    return "duration" if shapiro(durations).pvalue < DURATION_TEST_LEVEL else "gaussian"
 
 
 def _plain(settings: dict) -> dict:
@@ -136,14 +181,16 @@ class BehaviourModel(RequiresFit):
         concatenation is ``time_weight=1``.
     group_components : int or float, default 0.95
         Modes kept by each group's PCA (see :class:`replicate.behaviour.groups.GroupModel`).
-    group_density : {"gaussian", "kernel"}, default "gaussian"
-        What each group draws its PCA parameters from: the paper's Gaussian, or a kernel
-        density on the members with the same mean and variance, which keeps the long pieces'
-        share of a group's spread (see :class:`replicate.behaviour.groups.GroupModel`).
+    group_density : {"auto", "gaussian", "kernel", "duration"}, default "auto"
+        What each group draws its PCA parameters from (see
+        :class:`replicate.behaviour.groups.GroupModel`): the paper's Gaussian; a kernel
+        density on the members with the same mean and variance; or the Gaussian given a
+        member's duration, which keeps the long pieces' share of a group's spread. "auto"
+        chooses per group, from its members' durations (:func:`default_group_density`).
     timing_floor : float, optional
         The smallest time step of a generated piece, as a fraction of its mean step, in
         ``[0, 1)`` (see :func:`replicate.behaviour.subtrajectory.piece_to_frames`). Default:
-        from the data, :func:`default_timing_floor` (about 0.25 on the book's videos). 0 makes
+        from the data, :func:`default_timing_floor` (0.07-0.16 on the book's videos). 0 makes
         drawn timings monotone by their running maximum alone (the paper's "make δ monotone"),
         which merges the points of a stretch where a draw runs backwards in time into one
         instant: a jump, often at a piece's end, that raised the junction/within step ratio.
@@ -213,7 +260,7 @@ class BehaviourModel(RequiresFit):
 
     def __init__(self, n_groups: int | None = None, n_neighbours: int | None = None, every: int | None = None,
                  n_samples: int = 50, time_weight: float | None = None, group_components: int | float = 0.95,
-                 group_density: str = "gaussian", timing_floor: float | None = None, max_depth: int = 4,
+                 group_density: str = "auto", timing_floor: float | None = None, max_depth: int = 4,
                  p_min: float | None = None, epsilon: float | None = None,
                  divergence: str = "matusita", gamma_min: float = 0.0, residual_process: bool = True,
                  junction: str = "smooth"):
@@ -265,8 +312,8 @@ class BehaviourModel(RequiresFit):
         """
         Y, fps = as_trajectory(Y), check_fps(fps)
         lengths = sequence_lengths(lengths, len(Y))
-        if self.group_density not in DENSITIES:
-            raise InputError(f"group_density={self.group_density!r} must be one of {DENSITIES}")
+        if self.group_density not in GROUP_DENSITIES:
+            raise InputError(f"group_density={self.group_density!r} must be one of {GROUP_DENSITIES}")
         if self.timing_floor is not None and not 0 <= self.timing_floor < 1:
             raise InputError(f"timing_floor={self.timing_floor} must lie in [0, 1) "
                              "(a fraction of the mean time step)")
@@ -294,8 +341,10 @@ class BehaviourModel(RequiresFit):
         self.timing_floor_ = (default_timing_floor(sub.delta) if self.timing_floor is None
                               else float(self.timing_floor))
         vectors = sub.vectors(self.time_weight_)
-        groups = [GroupModel(self.group_components, self.group_density).fit(vectors[grouping.labels == k],
-                                                                            start_dims=Y.shape[1])
+        densities = [default_group_density(sub.delta[grouping.labels == k, -1]) if self.group_density == "auto"
+                     else self.group_density for k in range(K)]
+        groups = [GroupModel(self.group_components, densities[k]).fit(vectors[grouping.labels == k],
+                                                                      start_dims=Y.shape[1])
                   for k in range(K)]
         # a one-member group varies its member as the nearest group with members varies: on the
         # 317-frame V1 replaying it verbatim put 5% of the generated frames on training frames
