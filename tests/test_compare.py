@@ -112,6 +112,23 @@ def test_matches_histogram2d_on_random_data():
     assert 0.1 < o.mu < 0.95
 
 
+@pytest.mark.parametrize("chunk", [30, 20000])
+def test_counting_a_few_pairs_at_a_time_changes_nothing(monkeypatch, chunk):
+    """The generated points are counted over runs of pairs bounded by CHUNK_CELLS: one pair at a
+    time (30) or about 28 (20000), the overlaps are those of histogram2d, bit for bit alike."""
+    from replicate import compare
+
+    R = gaussian(1500, 6, seed=4)
+    G = 1.2 * gaussian(700, 6, seed=5) + 0.3
+    whole = overlap(R, G, pairs="all")
+    monkeypatch.setattr(compare, "CHUNK_CELLS", chunk)
+    compare._references.clear()
+    chunked = overlap(R, G, pairs="all")
+    np.testing.assert_array_equal(chunked.per_pair, whole.per_pair)
+    expected = [histogram_overlap(R, G, i, j) for i, j in whole.pairs]
+    np.testing.assert_allclose(chunked.per_pair, expected, rtol=1e-12)
+
+
 def test_pair_sets():
     R, G = gaussian(d=5), gaussian(d=5, seed=1)
     upper, full = overlap(R, G), overlap(R, G, pairs="all")

@@ -182,12 +182,14 @@ def _codes(X: np.ndarray, edges: list[np.ndarray]) -> np.ndarray:
 #: How many reference sets :func:`_reference` keeps: a per-video run scores dozens of generated
 #: trajectories against the same few references (training and held-out, positions and speeds).
 KEPT_REFERENCES = 8
+#: The most (point, pair) cells and grid cells :func:`_overlap` counts at once (its memory bound).
+CHUNK_CELLS = 2 ** 22
 _references: OrderedDict = OrderedDict()
 
 
 def _reference(R: np.ndarray, pairs: str) -> tuple:
     """The grid of the reference ``R`` and its occupied cells, computed once per reference:
-    ``(I, J, edges, n_bins, offset, cells, counts)``."""
+    ``(I, J, edges, n_bins, offset, cells, counts, pair of each cell)``."""
     key = (hashlib.sha256(np.ascontiguousarray(R).tobytes()).hexdigest(), R.shape, R.dtype.str, pairs)
     if key in _references:
         _references.move_to_end(key)
@@ -198,7 +200,8 @@ def _reference(R: np.ndarray, pairs: str) -> tuple:
     size = n_bins[I] * n_bins[J]
     offset = np.cumsum(size) - size
     grid = (I, J, edges, n_bins, offset)
-    _references[key] = grid + np.unique(_cells(R, *grid), return_counts=True)
+    cells, counts = np.unique(_cells(R, *grid), return_counts=True)
+    _references[key] = (*grid, cells, counts, np.searchsorted(offset, cells, side="right") - 1)
     while len(_references) > KEPT_REFERENCES:
         _references.popitem(last=False)
     return _references[key]
@@ -215,15 +218,25 @@ def _overlap(R: np.ndarray, G: np.ndarray, pairs: str) -> Overlap:
     if G.shape[1] != d:
         raise InputError(f"generated has d={G.shape[1]} dimensions but reference has d={d}; "
                          f"both must describe the same parameters")
-    I, J, edges, n_bins, offset, ref_keys, ref_counts = _reference(R, pairs)
-    # only cells both sets occupy contribute to sum sqrt(p q), so count cells sparsely (no grid
-    # is allocated); the counts are divided by all points, so generated points in cells the
-    # reference leaves empty, the overflow bins included, lower the overlap
-    gen_keys, gen_counts = np.unique(_cells(G, I, J, edges, n_bins, offset), return_counts=True)
-    common, r, g = np.intersect1d(ref_keys, gen_keys, assume_unique=True, return_indices=True)
-    weights = np.sqrt(ref_counts[r] / len(R) * (gen_counts[g] / len(G)))
-    pair_of_cell = np.searchsorted(offset, common, side="right") - 1
-    per_pair = np.bincount(pair_of_cell, weights=weights, minlength=len(I))
+    I, J, edges, n_bins, offset, ref_keys, ref_counts, ref_pair = _reference(R, pairs)
+    # only cells the reference occupies contribute to sum sqrt(p q): the generated points are
+    # counted there, by a dense count over a run of pairs' grids at a time (a sort of every
+    # (point, pair) cell took half of V3's evaluation); the counts are divided by all points, so
+    # generated points in cells the reference leaves empty, the overflow bins included, lower
+    # the overlap
+    codes = _codes(G, edges).T.astype(np.int32)            # (d, n_points): a pair's rows are contiguous
+    size = n_bins[I] * n_bins[J]
+    step = max(1, CHUNK_CELLS // max(len(G), int(size.max())))
+    gen_counts = np.zeros(len(ref_keys), np.int64)
+    for lo in range(0, len(I), step):
+        i, j, base = I[lo:lo + step], J[lo:lo + step], offset[lo]
+        local = (offset[lo:lo + step] - base).astype(np.int32)[:, None]
+        dense = np.bincount((codes[i] * n_bins[j].astype(np.int32)[:, None] + codes[j] + local).ravel(),
+                            minlength=int(offset[lo:lo + step][-1] + size[lo:lo + step][-1] - base))
+        a, b = np.searchsorted(ref_pair, [lo, lo + step])
+        gen_counts[a:b] = dense[ref_keys[a:b] - base]
+    weights = np.sqrt(ref_counts / len(R) * (gen_counts / len(G)))
+    per_pair = np.bincount(ref_pair, weights=weights, minlength=len(I))
     return Overlap.from_pairs(np.minimum(per_pair, 1.0), np.column_stack([I, J]))
 
 
