@@ -168,6 +168,20 @@ def test_no_residuals_means_no_residual_process(model, plain_model):
                                   plain_model.sample_pieces(500, rng=2, junction="none")[0])
 
 
+def test_one_draw_joined_several_ways_is_each_junction_alone(model):
+    """sample_junctions draws the pieces and the residual process once: each junction's output
+    is exactly sample_pieces' with the same seed; "condition" draws its own pieces, alone."""
+    joined = model.sample_junctions(700, rng=6, junctions=("smooth", "linear", "none"))
+    for junction, (Y, labels, starts) in joined.items():
+        alone = model.sample_pieces(700, rng=6, junction=junction)
+        for got, expected in zip((Y, labels, starts), alone):
+            np.testing.assert_array_equal(got, expected)
+    with pytest.raises(ValueError, match="draws its own pieces"):
+        model.sample_junctions(100, rng=0, junctions=("condition", "none"))
+    with pytest.raises(ValueError, match="junction='kinked' must be one of"):
+        model.sample_junctions(100, junctions=("kinked",))
+
+
 @pytest.mark.parametrize("junction, reach", [("linear", 1.0), ("early", 0.5)])
 def test_residual_models_are_exact(plain_model, junction, reach):
     """The same seed makes the same pieces with and without residuals; on each piece their

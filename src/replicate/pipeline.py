@@ -271,8 +271,12 @@ def generate(models: dict, n_frames: int, seed: int, junction: str = "smooth") -
         ours without residuals: the same seed draws the same labels and pieces).
     """
     behaviour: BehaviourModel = models["behaviour"]
-    ours, labels, starts = behaviour.sample_pieces(n_frames, rng=seed, junction=junction)
-    plain, _, _ = behaviour.sample_pieces(n_frames, rng=seed, junction="none")
+    if junction == "condition":         # its pieces are drawn given the previous end, so drawn apart
+        ours, labels, starts = behaviour.sample_pieces(n_frames, rng=seed, junction=junction)
+        plain, _, _ = behaviour.sample_pieces(n_frames, rng=seed, junction="none")
+    else:
+        joined = behaviour.sample_junctions(n_frames, rng=seed, junctions=(junction, "none"))
+        (ours, labels, starts), (plain, _, _) = joined[junction], joined["none"]
     out = {"ours": ours, "ours_no_residuals": plain, "labels": labels, "starts": starts}
     return {**out, **{name: models[name].sample(n_frames, rng=seed)[0] for name in BASELINES if name in models}}
 

@@ -472,23 +472,68 @@ class BehaviourModel(RequiresFit):
         ----------
         Bettinger & Cootes (2004), section 3.6; the book's method chapter (book/method.md), "Generation".
         """
+        return self.sample_junctions(n_frames, rng, (junction,))[junction]
+
+    def sample_junctions(self, n_frames: int, rng=None, junctions=("smooth", "none")) -> dict:
+        """The same drawn pieces joined each way of ``junctions``: for each, what
+        :meth:`sample_pieces` returns with that junction and the same ``rng``.
+
+        The labels, the pieces and the residual process are drawn once (every junction but
+        ``"condition"`` draws the same ones; ``"condition"`` cannot be mixed with another).
+
+        Parameters
+        ----------
+        n_frames : int
+        rng : None, int or numpy.random.Generator
+        junctions : sequence of {"smooth", "early", "linear", "condition", "none"}
+
+        Returns
+        -------
+        dict
+            ``{junction: (Y, labels, starts)}``, as :meth:`sample_pieces`.
+        """
         check_fitted(self, "groups_", "fit(Y, fps)")
         if int(n_frames) != n_frames or n_frames < 0:
             raise InputError(f"n_frames={n_frames} must be a non-negative integer")
-        if junction not in JUNCTIONS:
-            raise InputError(f"junction={junction!r} must be one of {JUNCTIONS}")
+        for junction in junctions:
+            if junction not in JUNCTIONS:
+                raise InputError(f"junction={junction!r} must be one of {JUNCTIONS}")
+        condition = "condition" in junctions
+        if condition and len(set(junctions)) > 1:
+            raise InputError(f"junctions={tuple(junctions)}: \"condition\" draws its own pieces; sample it alone")
         rng = np.random.default_rng(rng)
-        n_frames, d = int(n_frames), self.d_
-        frames, labels, history, starts = [], [], [], []
-        total, end, velocity = 0, None, None
+        labels, pieces = self._draw_pieces(int(n_frames), rng, condition)
+        residual = None
+        if self.residual_ is not None and set(junctions) - {"none"}:
+            residual = self.residual_.simulate(int(n_frames) + RESIDUAL_BURN_IN, rng=rng,
+                                               initial=np.zeros((2, self.d_)))[RESIDUAL_BURN_IN:]
+        return {junction: self._join(labels, pieces, int(n_frames), junction, residual) for junction in junctions}
+
+    def _draw_pieces(self, n_frames: int, rng, condition: bool) -> tuple[list[int], list[np.ndarray]]:
+        """Group labels and their pieces' frames as drawn (each starting at its own first point),
+        until they cover ``n_frames`` (consecutive pieces sharing a frame); with ``condition``,
+        each piece is drawn given the previous one's end (which no junction moves)."""
+        labels, pieces, history, total, end = [], [], [], 0, None
         while total < n_frames:
-            starts.append(total)
             k = self.vlmm_.next_label(history, rng)
             history.append(k)
-            start = end if junction == "condition" else None
-            v = self.groups_[k].sample(rng=rng, start=start)
-            s, delta = split_vector(v, d, self.n_samples, self.time_weight_)
+            v = self.groups_[k].sample(rng=rng, start=end if condition else None)
+            s, delta = split_vector(v, self.d_, self.n_samples, self.time_weight_)
             piece = piece_to_frames(s, delta, self.fps_, self.timing_floor_)
+            labels.append(k)
+            pieces.append(piece)
+            end = piece[-1]
+            total += len(piece) - 1
+        return labels, pieces
+
+    def _join(self, labels: list[int], pieces: list[np.ndarray], n_frames: int, junction: str,
+              residual: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Drawn pieces joined by ``junction`` (:meth:`sample_pieces`), plus the residual
+        process's ``(n_frames, d)`` output unless ``junction`` is ``"none"``."""
+        if not pieces:
+            return np.zeros((0, self.d_)), np.zeros(0, int), np.zeros(0, int)
+        frames, end, velocity = [], None, None
+        for piece in pieces:
             if junction != "none" and end is not None:
                 if junction == "smooth":
                     # both pieces bend to the mean of their velocities at the junction
@@ -500,15 +545,11 @@ class BehaviourModel(RequiresFit):
                                                      velocity - (piece[1] - piece[0]))
             end, velocity = piece[-1], piece[-1] - piece[-2]
             frames.append(piece[:-1])
-            labels.append(np.full(len(piece) - 1, k))
-            total += len(piece) - 1
-        if not frames:
-            return np.zeros((0, d)), np.zeros(0, int), np.zeros(0, int)
+        lengths = np.array([len(p) - 1 for p in pieces])
         Y = np.concatenate(frames)[:n_frames]
-        if junction != "none" and self.residual_ is not None:
-            Y += self.residual_.simulate(n_frames + RESIDUAL_BURN_IN, rng=rng,
-                                         initial=np.zeros((2, d)))[RESIDUAL_BURN_IN:]
-        return Y, np.concatenate(labels)[:n_frames], np.array(starts)
+        if junction != "none" and residual is not None:
+            Y = Y + residual
+        return Y, np.repeat(labels, lengths)[:n_frames], np.r_[0, np.cumsum(lengths)[:-1]]
 
     def save(self, path: str | os.PathLike):
         """Save as one ``path.npz`` archive (segmentation, labels and every group's arrays, with the
