@@ -7,6 +7,7 @@ next label is drawn from the deepest node that is a suffix of the history (secti
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from collections import deque
 
 import numpy as np
@@ -211,11 +212,12 @@ class VLMM(RequiresFit):
         for c, p in self.contexts_.items():
             q = np.where(p > 0, p, self.unseen)
             self._predict[c] = q / q.sum()
-        self._cum = {c: np.cumsum(q) for c, q in self._predict.items()}
+        # plain lists: a draw searches one with bisect, several times faster than np.searchsorted
+        self._cum = {c: np.cumsum(q).tolist() for c, q in self._predict.items()}
 
     def context_of(self, history) -> tuple:
         """The longest suffix of ``history`` (labels, oldest first) that is a node of the tree."""
-        h = tuple(int(a) for a in history[-self._depth:]) if self._depth else ()
+        h = tuple(history[-self._depth:]) if self._depth else ()     # numpy ints hash as ints
         for i in range(len(h) + 1):
             if h[i:] in self._predict:
                 return h[i:]
@@ -264,15 +266,15 @@ class VLMM(RequiresFit):
     def _sample(self, n: int, history: list, *, rng: np.random.Generator) -> np.ndarray:
         out = np.empty(n, np.int64)
         h = [int(a) for a in history]
-        for i, u in enumerate(rng.random(n)):
-            out[i] = self._draw(h, u)
-            h.append(int(out[i]))
+        for i, u in enumerate(rng.random(n).tolist()):
+            h.append(self._draw(h, u))
+            out[i] = h[-1]
         return out
 
     def _draw(self, history, u: float) -> int:
         """The label after ``history`` given a uniform variate ``u`` (inverse-CDF sampling)."""
         cum = self._cum[self.context_of(history)]
-        return min(int(np.searchsorted(cum, u * cum[-1], side="right")), self.n_labels_ - 1)
+        return min(bisect_right(cum, u * cum[-1]), self.n_labels_ - 1)
 
     def next_label(self, history=(), rng=None) -> int:
         """Draw one label from :meth:`next_distribution` of ``history`` (oldest first).
