@@ -143,8 +143,8 @@ class AAMFitter(RequiresFit):
         steps = [(k, st * m.param_std_[k]) for k in range(n_c) for st in self.C_STEPS]
         steps += [(n_c + j, st) for j, sts in enumerate(self.T_STEPS) for st in sts]
         index = np.array([k for k, _ in steps])
+        first = np.searchsorted(index, np.arange(n_c + 4))               # each parameter's steps are adjacent
         size = np.array([st for _, st in steps])
-        onehot = np.eye(n_c + 4)[index]                  # (n_steps, n_params + 4): sums by parameter
         num = np.zeros((m.frame_.n_samples, n_c + 4))
         errors, displaced = [], []
         for image, pts in zip(images, shapes):
@@ -167,7 +167,10 @@ class AAMFitter(RequiresFit):
             errors.append(float(np.mean(r[0] ** 2)))
             displaced += list(np.mean(r[len(steps) + 1:] ** 2, axis=1))
             # least-squares slope of the residual against each parameter's displacement
-            num += ((r[1:len(steps) + 1] - r[0]) * size[:, None]).T @ onehot
+            d = r[1:len(steps) + 1]
+            d -= r[0]
+            d *= size[:, None]
+            num += np.add.reduceat(d, first, axis=0).T                   # summed by parameter
         den = np.bincount(index, weights=size ** 2, minlength=n_c + 4) * len(errors)
         self.jacobian_ = num / den
         self.update_ = np.linalg.pinv(self.jacobian_)

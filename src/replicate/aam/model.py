@@ -323,14 +323,23 @@ class AAM(RequiresFit):
             Each row the texture sampled at ``(cs[i], Ts[i])`` (one remap call for all), normalised
             to zero mean and unit variance, minus :meth:`texture` of ``cs[i]``.
         """
-        local = self._pos0 + np.dot(cs.reshape(len(cs), -1), self._posA_flat).reshape(len(cs), -1, 2)
-        x, y = local[..., 0], local[..., 1]
-        map_x = (Ts[:, 0, 0, None] * x + Ts[:, 0, 1, None] * y + Ts[:, 0, 2, None]).astype(np.float32)
-        map_y = (Ts[:, 1, 0, None] * x + Ts[:, 1, 1, None] * y + Ts[:, 1, 2, None]).astype(np.float32)
-        g = cv2.remap(grey, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        g = g.astype(np.float64)
-        g = (g - g.mean(axis=1, keepdims=True)) / np.maximum(g.std(axis=1, keepdims=True), 1e-6)
-        return g - self.texture(cs)
+        cs = cs.reshape(len(cs), -1)
+        local = self._pos0 + np.dot(cs, self._posA_flat).reshape(len(cs), -1, 2)
+        # the x and y planes copied out once: each strided pass below would cost a copy's time
+        x, y = np.ascontiguousarray(local[..., 0]), np.ascontiguousarray(local[..., 1])
+        maps = []
+        for row in Ts[:, :, :, None].transpose(1, 0, 2, 3):             # (n, 3, 1) per output axis
+            m = x * row[:, 0]
+            m += y * row[:, 1]
+            m += row[:, 2]
+            maps.append(m.astype(np.float32))
+        g = cv2.remap(grey, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
+        # np.mean and np.std's own steps, the deviations computed once: the same bits, half the passes
+        g -= g.sum(axis=1, keepdims=True) / g.shape[1]
+        std = np.sqrt(np.square(g).sum(axis=1, keepdims=True) / g.shape[1])
+        g /= np.maximum(std, 1e-6)
+        g -= self.texture(cs)
+        return g
 
     def model_shape(self, c: np.ndarray) -> np.ndarray:
         """Model-frame shape(s) of appearance parameters ``c`` ``(..., n_params)``: ``(..., n_points, 2)``."""
