@@ -372,6 +372,22 @@ def check_media(html_dir: Path) -> int:
     return n
 
 
+def check_pages(html_dir: Path) -> str:
+    """Run the browser check (:func:`check_html.check`) on the built pages; return what it showed.
+
+    Raises
+    ------
+    BuildError
+        With every problem found.
+    """
+    problems = check_html.check(html_dir)
+    if problems:
+        raise BuildError("the browser check found problems:\n  " + "\n  ".join(problems))
+    if check_html.find_chromium() is None:    # only the pages' own links were read: no load is claimed
+        return "no page links to the network; none was loaded in a browser (chromium is not installed)"
+    return "every page loads in headless chromium with its images and videos, nothing fetched from the network"
+
+
 def jupyter_book() -> str:
     exe = Path(sys.executable).parent / "jupyter-book"
     return str(exe) if exe.exists() else (shutil.which("jupyter-book") or "jupyter-book")
@@ -447,10 +463,7 @@ def main(argv=None) -> int:
                 raise BuildError(f"jupyter-book reported success but wrote no {html_dir / 'index.html'}")
         with stage("check"):
             log(f"{check_media(html_dir)} video links resolve")
-            problems = check_html.check(html_dir)
-            if problems:
-                raise BuildError("the browser check found problems:\n  " + "\n  ".join(problems))
-            log("every page loads in headless chromium with its images and videos, nothing fetched from the network")
+            log(check_pages(html_dir))
         print(f"[time] book total: {time.perf_counter() - t0:.1f} s wall, {cpu_seconds() - c0:.1f} s CPU", flush=True)
         log(f"open {html_dir / 'index.html'}")
     except BuildError as e:

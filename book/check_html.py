@@ -102,6 +102,11 @@ def _load(chromium: str, html_dir: Path, pages: list[str]) -> list[dict] | None:
     return json.loads(html.unescape(found.group(1))) if found and found.group(1).startswith("[") else None
 
 
+def find_chromium() -> str | None:
+    """The path of the chromium the check loads pages in, or None where there is none."""
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
 def check(html_dir: Path) -> list[str]:
     """Problems found in the built book (empty if none)."""
     pages = sorted(p.relative_to(html_dir).as_posix() for p in html_dir.rglob("*.html")
@@ -112,7 +117,7 @@ def check(html_dir: Path) -> list[str]:
         scan = _Remote()
         scan.feed((html_dir / page).read_text(errors="replace"))
         problems += [f"{page}: fetches {u}" for u in scan.urls]
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    chromium = find_chromium()
     if chromium is None:
         if os.environ.get("CI") == "true":         # CI provides it (.ci/run): its absence is a failure
             return problems + ["chromium is not installed, so no page was loaded (apt-get install chromium)"]
