@@ -32,6 +32,9 @@ on a shared machine the CPU seconds are the work, the wall seconds include the w
      (``replicate.book.publish_video``), so they end up in ``_build/html/_static/videos/``
      (Jupyter Book adds an existing ``_static`` folder to Sphinx's ``html_static_path``);
    - ``results_dir``: where the per-video runs write their results;
+   - ``sweep_dir``: the sweep page's folder (its output is kept for later builds);
+   - ``tracked_videos``: each per-video run's label, video and annotations (and its second
+     take's), which the sweep page tracks through the same cache, so it need not wait for them;
    - ``cache_dir``: the tracking cache, which the pages load their AAMs and trajectories from;
    - ``real_annotations``, ``real_every``: the real clips' marks for the appearance page;
    - anything given with ``-p NAME VALUE`` (the value is parsed as YAML, as papermill does).
@@ -85,8 +88,10 @@ REAL_EVERY = 5
 REAL_BUILD_EVERY = 10
 #: Book notebooks declaring this parameter read the per-video runs' results: they run after them.
 READS_RESULTS = "results_dir"
-#: The book notebook that runs first among those that do not read results (it is the longest).
-LONGEST = "appearance_model.ipynb"
+#: The book notebooks that start first among those that do not read results, longest first.
+LONGEST = ("sweep.ipynb", "appearance_model.ipynb")
+#: What ``tracked_videos`` tells of each run of the per-video template (the sweep tracks the same).
+TRACKED_KEYS = ("label", "video", "annotations", "reference_video", "reference_annotations")
 
 
 def retitle(notebook: Path, title: str) -> None:
@@ -332,12 +337,14 @@ def notebook_jobs(src: Path, notebooks: list[Path], template: list[tuple[Path, d
     reads, others = [], []
     for nb in notebooks:
         (reads if READS_RESULTS in pm.inspect_notebook(str(nb)) else others).append(nb)
-    others.sort(key=lambda nb: nb.name != LONGEST)          # stable: the longest, then in order
+    # stable: the longest in their order, then the others in theirs
+    others.sort(key=lambda nb: LONGEST.index(nb.name) if nb.name in LONGEST else len(LONGEST))
+    n = sum(nb.name in LONGEST for nb in others)
 
     def job(nb, after=()):
         return Job(nb.name, execute, (nb, src / nb.relative_to(ROOT), book_params, None), after)
 
-    ordered = first[:1] + [job(nb) for nb in others[:1]] + first[1:] + [job(nb) for nb in others[1:]]
+    ordered = first[:1] + [job(nb) for nb in others[:n]] + first[1:] + [job(nb) for nb in others[n:]]
     return ordered + [job(nb, tuple(j.name for j in first)) for nb in reads]
 
 
@@ -414,7 +421,7 @@ def main(argv=None) -> int:
     src, html_dir = out / "src", out / "html"
     data_dir = Path(args.data_dir).resolve()
     book_params = {"data_dir": str(data_dir), "static_dir": str(src / "_static"),
-                   "results_dir": str(out / "results")}
+                   "results_dir": str(out / "results"), "sweep_dir": str(out / "results" / "sweep")}
     book_params.update({k: yaml.safe_load(v) for k, v in args.parameter})
     workers = args.workers or default_workers()
     from replicate.outputs import Interrupted, raise_on_signals
@@ -443,8 +450,9 @@ def main(argv=None) -> int:
             for path in prune(out / "cache", started):
                 log(f"removed the unused cache entry {path.name}")
         with stage(f"execute ({workers} workers)"):
-            run_jobs(notebook_jobs(src, notebooks, template_runs(src, data_dir, book_params)
-                                   + real_runs(src, real_dir, clips, book_params), book_params), workers,
+            runs = template_runs(src, data_dir, book_params) + real_runs(src, real_dir, clips, book_params)
+            book_params["tracked_videos"] = {params["name"]: {k: params[k] for k in TRACKED_KEYS} for _, params in runs}
+            run_jobs(notebook_jobs(src, notebooks, runs, book_params), workers,
                      on_done=lambda job, _, sec: log(f"executed {job.name} ({sec:.1f} s)"))
         if args.no_html:
             return 0

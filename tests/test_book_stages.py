@@ -1,0 +1,51 @@
+"""book/build.py's stages: the notebooks start in an order that keeps both cores busy without
+running a page before what it reads, and the check says what it checked, claiming no browser load
+it did not make."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "book"))
+import build  # noqa: E402
+import check_html  # noqa: E402
+
+
+def test_without_chromium_no_load_is_claimed(tmp_path, monkeypatch):
+    monkeypatch.setattr(check_html, "find_chromium", lambda: None)
+    monkeypatch.delenv("CI", raising=False)
+    (tmp_path / "index.html").write_text("<html><body><p>local only</p></body></html>")
+    said = build.check_pages(tmp_path)
+    assert "none was loaded in a browser" in said and "loads in headless chromium" not in said
+    # the links are still read without a browser: a page that fetches from the network fails
+    (tmp_path / "remote.html").write_text('<html><script src="https://cdn.example.org/m.js"></script></html>')
+    with pytest.raises(build.BuildError, match="remote.html: fetches <script> https://cdn.example.org/m.js"):
+        build.check_pages(tmp_path)
+
+
+def test_under_ci_a_missing_chromium_fails(tmp_path, monkeypatch):
+    monkeypatch.setattr(check_html, "find_chromium", lambda: None)
+    monkeypatch.setenv("CI", "true")
+    (tmp_path / "index.html").write_text("<html><body></body></html>")
+    with pytest.raises(build.BuildError, match="chromium is not installed"):
+        build.check_pages(tmp_path)
+
+
+def test_notebook_order(tmp_path):
+    template = []
+    for name, size in (("no", 10), ("dialog", 300), ("expressions", 20)):
+        (tmp_path / f"{name}.mp4").write_bytes(b"x" * size)
+        template.append((tmp_path / f"video_{name}.ipynb", {"video": str(tmp_path / f"{name}.mp4"),
+                                                           "label": name, "name": name}))
+    jobs = build.notebook_jobs(tmp_path, sorted(build.BOOK.glob("*.ipynb")), template, {})
+    names = [j.name for j in jobs]
+    runs = ("video_dialog.ipynb", "video_expressions.ipynb", "video_no.ipynb")
+    # the longest first: V3's page beside the sweep (which tracks through the cache, so waits for
+    # no page), then the appearance page
+    assert names[:3] == ["video_dialog.ipynb", "sweep.ipynb", "appearance_model.ipynb"]
+    assert [n for n in names if n in runs] == list(runs)        # the larger videos first
+    after = {j.name: set(j.after) for j in jobs}
+    assert after["sweep.ipynb"] == set() and after["appearance_model.ipynb"] == set()
+    for reader in ("table1.ipynb", "real_footage.ipynb", "interpretations.ipynb"):
+        assert after[reader] == set(runs) and names.index(reader) > max(map(names.index, runs))
