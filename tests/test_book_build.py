@@ -7,12 +7,14 @@ import sys
 from pathlib import Path
 
 from data_synth.generate import render_sequence
+from system_tools import needs_chromium
 
 ROOT = Path(__file__).resolve().parent.parent
 REAL = ROOT.parent / "shared" / "data" / "real"
 SIZES = {"no": 317, "expressions": 400, "dialog": 600}
 
 
+@needs_chromium          # it reads the browser check's report of the method page's equations
 def test_book_builds_strictly(tmp_path):
     data = tmp_path / "data"
     for scenario, n in SIZES.items():

@@ -1,22 +1,17 @@
 """The browser check of the built book catches broken images, broken videos and remote fetches."""
 
-import os
-import shutil
 import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "book"))
 import check_html  # noqa: E402
 
 from replicate.video import write_video  # noqa: E402
+from system_tools import needs_chromium  # noqa: E402
 
-# skipped without chromium on a developer's machine; under CI (CI=true, where .ci/run installs
-# it) a missing browser fails the run instead
-pytestmark = pytest.mark.skipif(shutil.which("chromium") is None and os.environ.get("CI") != "true",
-                                reason="Debian's chromium is not installed (apt-get install chromium)")
+pytestmark = needs_chromium
 
 
 def page(body):
