@@ -275,5 +275,5 @@ class FaceGeometry:
         w, h = size
         s = scale * 0.19 * h  # pixels per face unit at the head origin
         persp = _CAMERA_DISTANCE / (_CAMERA_DISTANCE - v[:, 2])
-        pts = np.c_[w / 2 + tx + s * v[:, 0] * persp, h * 0.5 + ty + s * (v[:, 1] - 0.1) * persp]
+        pts = np.column_stack((w / 2 + tx + s * v[:, 0] * persp, h * 0.5 + ty + s * (v[:, 1] - 0.1) * persp))
         return pts, v[:, 2], rot

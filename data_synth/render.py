@@ -62,7 +62,7 @@ class Renderer:
         """Frame-to-atlas affine maps of every triangle, ``(n_triangles, 2, 3)``."""
         m = triangle_affines(pts, self._atlas_xy, self._tri)
         # holes: the least-squares rigid (affine) map of the head, shifted to the hole half
-        src = np.c_[pts[_RIGID], np.ones(len(_RIGID))]
+        src = np.column_stack((pts[_RIGID], np.ones(len(_RIGID))))
         rigid = np.linalg.lstsq(src, self._atlas_xy[_RIGID], rcond=None)[0].T   # (2, 3)
         m[self._is_hole] = rigid
         m[self._is_hole, 0, 2] += self.atlas.hole_shift

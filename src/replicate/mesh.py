@@ -114,11 +114,12 @@ def pixel_maps(ids: np.ndarray, affines: np.ndarray, origin: tuple[int, int] = (
     """
     n = len(affines)
     coef = np.concatenate([affines.reshape(n, 6), [[0, 0, -1e5, 0, 0, -1e5]]]).astype(np.float32)
-    c = np.take(coef, ids, axis=0)
+    # gathered into six (height, width) planes: the products below then read contiguous memory
+    c = np.take(np.ascontiguousarray(coef.T), ids, axis=1)
     h, w = ids.shape
     gx = np.arange(origin[0], origin[0] + w, dtype=np.float32)[None, :]
     gy = np.arange(origin[1], origin[1] + h, dtype=np.float32)[:, None]
-    return c[..., 0] * gx + c[..., 1] * gy + c[..., 2], c[..., 3] * gx + c[..., 4] * gy + c[..., 5]
+    return c[0] * gx + c[1] * gy + c[2], c[3] * gx + c[4] * gy + c[5]
 
 
 def warp_mesh(src_image: np.ndarray, src_points: np.ndarray, dst_points: np.ndarray,
