@@ -110,7 +110,8 @@ class Renderer:
         face = albedo * shade[..., None]
 
         frame = self._background255.copy()
-        np.copyto(frame[y0:y1, x0:x1], face, where=(ids < n_tri)[..., None])
+        # OpenCV's masked copy: np.copyto with a broadcast mask takes eight times as long
+        frame[y0:y1, x0:x1] = cv2.copyTo(face, (ids < n_tri).view(np.uint8), frame[y0:y1, x0:x1])
         # lens blur, softening the mesh edges; the background is blurred already
         bx0, by0, bx1, by1 = max(x0 - 3, 0), max(y0 - 3, 0), min(x1 + 3, w), min(y1 + 3, h)
         frame[by0:by1, bx0:bx1] = cv2.GaussianBlur(frame[by0:by1, bx0:bx1], (0, 0), 0.6)
