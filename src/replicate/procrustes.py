@@ -2,8 +2,8 @@
 
 Points are ``(n_points, 2)`` arrays in (x, y) order. A similarity is kept as a ``(2, 3)`` matrix
 ``[[a, -b, tx], [b, a, ty]]``: scale ``hypot(a, b)``, rotation ``atan2(b, a)``. (The search calls
-these a few times an iteration: ``np.column_stack``, not ``np.c_``, whose parsing costs more than
-the arithmetic.)
+these a few times an iteration: the results are filled into ``np.empty``, since building them
+with ``np.column_stack`` or ``np.c_`` costs more than the arithmetic.)
 """
 
 from __future__ import annotations
@@ -46,13 +46,18 @@ def apply_similarity(T: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 def compose_similarity(T1: np.ndarray, T2: np.ndarray) -> np.ndarray:
     """The similarity ``T1 ∘ T2`` (apply ``T2`` first)."""
-    return np.column_stack((T1[:, :2] @ T2[:, :2], T1[:, :2] @ T2[:, 2] + T1[:, 2]))
+    out = np.empty((2, 3))
+    out[:, :2] = T1[:, :2] @ T2[:, :2]
+    out[:, 2] = T1[:, :2] @ T2[:, 2] + T1[:, 2]
+    return out
 
 
 def invert_similarity(T: np.ndarray) -> np.ndarray:
     """The inverse of a similarity."""
-    inv = np.linalg.inv(T[:, :2])
-    return np.column_stack((inv, -inv @ T[:, 2]))
+    out = np.empty((2, 3))
+    out[:, :2] = inv = np.linalg.inv(T[:, :2])
+    out[:, 2] = -inv @ T[:, 2]
+    return out
 
 
 def similarity_params(T: np.ndarray) -> np.ndarray:
