@@ -8,7 +8,7 @@
 #   make clean   remove _build/        make distclean   also remove data/ and .venv/
 #
 # Overridable: SEED (1), SEED2 (2, the second take), SIZE (320x240), FRAMES (empty: the generator's default length),
-# PYTHON (python3, used only to create the venv), PYTEST_ARGS.
+# PYTHON (python3, used only to create the venv), PYTEST_ARGS, TEST_WORKERS (the cores: pytest processes).
 
 SHELL  := /bin/bash
 PYTHON ?= python3
@@ -23,6 +23,7 @@ FRAMES    ?=
 SCENARIOS := no expressions dialog
 DATA_DIR  := data/synth
 PYTEST_ARGS ?=
+TEST_WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
 
 # One instruction set for the numerics on every x86 machine with AVX2: OpenBLAS's Haswell kernels
 # and numpy without its AVX-512 loops. The tracker amplifies last-bit differences: V1's trajectory
@@ -94,8 +95,10 @@ book: venv data
 	@$(call timed,book,$(PY) book/build.py --data-dir $(abspath $(DATA_DIR)))
 	@echo "[book] HTML: $(abspath _build/html/index.html)"
 
+# The test files share the cores (pytest-xdist), a file to a worker, so that a module's fixtures
+# (the reduced Table 1 run, rendered clips) are computed once.
 test: venv
-	@$(call timed,test,$(PY) -m pytest $(PYTEST_ARGS))
+	@$(call timed,test,$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS))
 
 # regenerate tests/expected/table1.json (explain the change in its commit)
 expected: venv
