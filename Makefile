@@ -56,6 +56,11 @@ timed = t0=$$(date +%s%N); l0=$(load_average); $(2); rc=$$?; dt=$$(( ($$(date +%
 # two threads a process and 21 s with one. A sum's split over threads also sets its last bits, so
 # with one thread book, test, expected and bench agree on every machine whatever its core count.
 export OPENBLAS_NUM_THREADS ?= 1
+# One OpenCV thread a process, for the same reason: OpenCV's pool threads wait for work spinning,
+# so with every core already running a process of the build they only burn CPU. Rendering the
+# dialog cost 6.6-7.4 ms of CPU a frame with two OpenCV threads and 3.7-3.9 ms with one, with
+# the same wall time and the same frames bit for bit (tracking: the same c and T).
+export OPENCV_FOR_THREADS_NUM ?= 1
 
 all: book
 
