@@ -19,6 +19,18 @@ def _stamp(folder, name, seconds):
     return name.upper()
 
 
+def _meet(folder, name, other, timeout=60.0):
+    """Say that this job has started, then wait for job ``other`` to say so too: True if it did
+    while this one ran (the two ran at once), whatever the load on the machine."""
+    t = time.time()
+    (Path(folder) / f"{name}.started").touch()
+    end = time.monotonic() + timeout
+    while not (met := (Path(folder) / f"{other}.started").exists()) and time.monotonic() < end:
+        time.sleep(0.01)
+    (Path(folder) / name).write_text(f"{t} {time.time()}")       # as _stamp records it
+    return met
+
+
 def _fail():
     raise ValueError("this job failed")
 
@@ -28,12 +40,13 @@ def _span(folder, name):
 
 
 def test_prerequisites_order_and_worker_limit(tmp_path):
-    jobs = [Job("a", _stamp, (tmp_path, "a", 0.3)), Job("b", _stamp, (tmp_path, "b", 0.3)),
+    # a and b run at once: each waits to see the other start (not a race against a sleep, which
+    # a loaded machine loses when starting the second process takes longer than the first job)
+    jobs = [Job("a", _meet, (tmp_path, "a", "b")), Job("b", _meet, (tmp_path, "b", "a")),
             Job("c", _stamp, (tmp_path, "c", 0.1), ("a", "b"))]
     done = []
-    assert run_jobs(jobs, 2, on_done=lambda job, result, s: done.append(job.name)) == {"a": "A", "b": "B", "c": "C"}
+    assert run_jobs(jobs, 2, on_done=lambda job, result, s: done.append(job.name)) == {"a": True, "b": True, "c": "C"}
     a, b, c = (_span(tmp_path, n) for n in "abc")
-    assert a[0] < b[1] and b[0] < a[1]                  # a and b ran at once
     assert c[0] >= max(a[1], b[1]) and done[-1] == "c"  # c after both
     run_jobs([Job(n, _stamp, (tmp_path, n, 0.2)) for n in ("x", "y")], 1)
     assert _span(tmp_path, "y")[0] >= _span(tmp_path, "x")[1]   # one worker: one after the other
