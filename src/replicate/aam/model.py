@@ -22,7 +22,7 @@ from ..io import read_model, save_model
 from ..mesh import signed_areas, triangulate, warp_mesh
 from ..pca import PCA
 from ..procrustes import align_similarity, apply_similarity, generalised_procrustes
-from .warp import ReferenceFrame, to_grey
+from .warp import ReferenceFrame, normalise, to_grey
 
 __all__ = ["AAM", "TrainingFrames"]
 
@@ -303,12 +303,7 @@ class AAM(RequiresFit):
     def sample_positions(self, c: np.ndarray, T: np.ndarray) -> np.ndarray:
         """Image positions ``(n_samples, 2)`` of the texture samples for parameters ``c`` placed by ``T``."""
         local = self._pos0 + np.dot(np.asarray(c).reshape(1, -1), self._posA_flat).reshape(-1, 2)
-        out = local @ T[:, :2].T
-        # the translation added a column at a time: broadcasting a (2,) row over (n, 2) runs
-        # numpy's inner loop once per row, eight times slower
-        out[:, 0] += T[0, 2]
-        out[:, 1] += T[1, 2]
-        return out
+        return apply_similarity(T, local)
 
     def residuals(self, grey: np.ndarray, cs: np.ndarray, Ts: np.ndarray) -> np.ndarray:
         """Normalised image textures minus the model's textures, for many parameter sets at once.
@@ -338,11 +333,7 @@ class AAM(RequiresFit):
             m += y * row[:, 1]
             m += row[:, 2]
             maps.append(m.astype(np.float32))
-        g = cv2.remap(grey, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
-        # np.mean and np.std's own steps, the deviations computed once: the same bits, half the passes
-        g -= g.sum(axis=1, keepdims=True) / g.shape[1]
-        std = np.sqrt(np.square(g).sum(axis=1, keepdims=True) / g.shape[1])
-        g /= np.maximum(std, 1e-6)
+        g = normalise(cv2.remap(grey, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))[0]
         g -= self.texture(cs)
         return g
 

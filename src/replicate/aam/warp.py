@@ -34,15 +34,23 @@ def sample_at(grey: np.ndarray, positions: np.ndarray) -> np.ndarray:
                      borderMode=cv2.BORDER_REPLICATE)[0]
 
 
-def normalise(g: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """``(g - offset) / gain`` with zero mean and unit variance, and ``gain``, ``offset``."""
+def normalise(g: np.ndarray) -> tuple[np.ndarray, float | np.ndarray, float | np.ndarray]:
+    """Samples ``g`` ``(..., n_samples)``, each row to zero mean and unit variance.
+
+    Returns
+    -------
+    (..., n_samples) float64 ndarray
+        ``(g - offset) / gain``.
+    gain, offset : float, or (...) ndarray for several rows
+        Each row's standard deviation and mean.
+    """
     g = g.astype(np.float64)
     # np.mean's and np.std's own steps, the deviations computed once (the search's hot path)
-    offset = g.sum() / len(g)
-    d = g - offset
-    gain = np.sqrt(np.square(d).sum() / len(g))
-    d /= max(gain, 1e-6)
-    return d, float(gain), float(offset)
+    offset = g.sum(axis=-1, keepdims=True) / g.shape[-1]
+    g -= offset
+    gain = np.sqrt(np.square(g).sum(axis=-1, keepdims=True) / g.shape[-1])
+    g /= np.maximum(gain, 1e-6)
+    return g, gain[..., 0][()], offset[..., 0][()]
 
 
 class ReferenceFrame:
