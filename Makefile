@@ -83,16 +83,24 @@ $(STAMP): requirements.txt requirements-dlib.txt pyproject.toml
 
 # --- synthetic data: always invoked; the generator skips scenarios that are up to date ------------
 # each scenario twice: the training video (SEED) and another take of the same behaviour (SEED2),
-# the reference ceiling of Table 1. The two takes render at once (each its own processes, so
-# the same bytes): a short video is one or three 500-frame segments, which leave a core idle
-# alone. The second take's progress bar is left out, so that one bar owns the line.
+# the reference ceiling of Table 1. Each take renders 500-frame segments on every core, in
+# processes of their own (so the same bytes however they are scheduled). A short video is one or
+# three segments, which leave a core idle: its two takes render at once, the second's progress bar
+# left out so that one bar owns the line. The dialog's takes are 40 segments each, which fill the
+# cores: they render one after the other (50 s each here, against 111 s for the two side by side,
+# where four renderers and their encoders share two cores).
+ONE_TAKE_AT_A_TIME := dialog
+TAKE  = $(PY) -m data_synth $$s --seed $(SEED) --size $(SIZE) $(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s
+TAKE2 = $(PY) -m data_synth $$s --seed $(SEED2) --size $(SIZE) $(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s-take2
 data: venv
 	@for s in $(SCENARIOS); do \
-		( $(call timed,data $$s-take2,$(PY) -m data_synth $$s --seed $(SEED2) --size $(SIZE) \
-			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s-take2 --quiet) ) & take2=$$!; \
-		( $(call timed,data $$s,$(PY) -m data_synth $$s --seed $(SEED) --size $(SIZE) \
-			$(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s) ) || { wait; exit 1; }; \
-		wait $$take2 || exit 1; \
+		if [[ " $(ONE_TAKE_AT_A_TIME) " == *" $$s "* ]]; then \
+			( $(call timed,data $$s,$(TAKE)) ) && ( $(call timed,data $$s-take2,$(TAKE2)) ) || exit 1; \
+		else \
+			( $(call timed,data $$s-take2,$(TAKE2) --quiet) ) & take2=$$!; \
+			( $(call timed,data $$s,$(TAKE)) ) || { wait; exit 1; }; \
+			wait $$take2 || exit 1; \
+		fi; \
 	done
 
 # --- the book: papermill every notebook into _build/src/, then jupyter-book build -W -------------
