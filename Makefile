@@ -26,13 +26,15 @@ PYTEST_ARGS ?=
 TEST_WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
 
 # One instruction set for the numerics on every x86 machine with AVX2: OpenBLAS's Haswell kernels
-# and numpy without its AVX-512 loops. The tracker amplifies last-bit differences: V1's trajectory
+# and numpy without its AVX-512 loops (numpy 2.4 names them X86_V4, AVX512_ICL and AVX512_SPR; the
+# older names are kept for older numpy). The tracker amplifies last-bit differences: V1's trajectory
 # moved by up to 5.5 (of a range of 30) when numpy, OpenBLAS and OpenCV were held to SSE on an AVX2
 # machine, and tests/expected/table1.json recorded on one CPU failed on another (V1's jitter 1.38
-# against 1.19). An AVX2 machine computes the same with and without these pins.
+# against 1.19). An AVX2 machine computes the same with and without these pins. (x264 is held to
+# AVX2 by replicate.video itself; OpenCV's AVX-512 code changed nothing here.)
 ifneq ($(shell grep -m1 -ow avx2 /proc/cpuinfo 2>/dev/null),)
 export OPENBLAS_CORETYPE := Haswell
-export NPY_DISABLE_CPU_FEATURES := AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR
+export NPY_DISABLE_CPU_FEATURES := X86_V4 AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR
 endif
 
 # Prints "[time] LABEL: N.N s wall, N.N s CPU (load average L before, L after)" after running the

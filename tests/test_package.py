@@ -6,6 +6,8 @@ import sys
 import sysconfig
 from pathlib import Path
 
+import pytest
+
 from data_synth.generate import render_sequence
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,3 +39,13 @@ def test_report_runs_from_an_installed_wheel(tmp_path):
                        cwd=tmp_path, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "Held out" in (tmp_path / "report" / "html" / "report.html").read_text()
+
+
+@pytest.mark.skipif("NPY_DISABLE_CPU_FEATURES" not in os.environ, reason="make holds numpy's loops to AVX2 (Makefile)")
+def test_make_holds_numpy_to_avx2():
+    """Under make's variables numpy runs no AVX-512 loop, whatever the CPU: its AVX-512 loops give
+    other last bits, which the tracker amplifies (numpy 2.4 calls them X86_V4, AVX512_ICL, AVX512_SPR)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    active = [t for t in __cpu_dispatch__ if __cpu_features__.get(t)]
+    assert not [t for t in active if "512" in t or t == "X86_V4"], active

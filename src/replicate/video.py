@@ -133,6 +133,25 @@ def video_info(path: str | os.PathLike) -> dict:
     return {"frames": n, "fps": reader.fps, "width": reader.size[0], "height": reader.size[1]}
 
 
+def _x264_asm() -> list[str]:
+    """x264's options that hold its assembly to AVX2 on an x86-64 machine that has it, else none.
+
+    x264 picks its routines by the CPU, and its AVX-512 ones do not give the same bitstream:
+    on an AVX-512 Xeon, V1 encoded to other bytes than with ``asm=AVX2`` (which gives the same
+    bytes whichever of the lesser flags join it), so a video rendered there was tracked to other
+    numbers than on an AVX2-only machine. Other CPUs (no AVX2, not x86) keep x264's own choice.
+    """
+    import platform
+
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return []
+    try:
+        flags = next((line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags")), "")
+    except OSError:
+        return []
+    return ["-x264-params", "asm=AVX2"] if "avx2" in flags.split() else []
+
+
 class VideoWriter:
     """Write frames to an H.264 MP4 file atomically.
 
@@ -154,7 +173,8 @@ class VideoWriter:
         x264 speed preset.
 
     threads : int or None
-        x264 threads; a fixed count (1 by default) makes the bitstream the same on every machine.
+        x264 threads; a fixed count (1 by default) makes the bitstream the same on every machine,
+        as does holding x264's assembly to AVX2 where the CPU has it (:func:`_x264_asm`).
     """
 
     def __init__(self, path, fps: float, size: tuple[int, int], crf: int = 18, preset: str = "veryfast",
@@ -173,7 +193,7 @@ class VideoWriter:
             str(self._tmp), self.size, fps=fps, codec="libx264", pix_fmt_in="bgr24",
             pix_fmt_out="yuv420p", macro_block_size=1, quality=None,
             output_params=["-crf", str(crf), "-preset", preset, "-movflags", "+faststart"]
-            + (["-threads", str(threads)] if threads else []),
+            + (["-threads", str(threads)] if threads else []) + _x264_asm(),
             ffmpeg_log_level="error")
         self._gen.send(None)
         self.n_frames = 0
