@@ -50,7 +50,7 @@ timed = t0=$$(date +%s%N); l0=$(load_average); $(2); rc=$$?; dt=$$(( ($$(date +%
 	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s wall, $$cpu s CPU (load average $$l0 before, \
 	$(load_average) after)"; exit $$rc
 
-.PHONY: all venv data book test bench expected clean distclean
+.PHONY: all venv data book book-stages test bench expected clean distclean
 
 # One BLAS thread a process. The build runs as many processes as there are cores (the renders'
 # workers, book/parallel.py's jobs, the notebooks' kernels), and OpenBLAS's own threads, one per
@@ -106,7 +106,11 @@ data: venv
 	done
 
 # --- the book: papermill every notebook into _build/src/, then jupyter-book build -W -------------
-book: venv data
+# (run as a second make, so that the last line times it all: set-up, data, notebooks and HTML)
+book:
+	@$(call timed,make book end to end,$(MAKE) --no-print-directory book-stages)
+
+book-stages: venv data
 	@$(call timed,book,$(PY) book/build.py --data-dir $(abspath $(DATA_DIR)))
 	@echo "[book] HTML: $(abspath _build/html/index.html)"
 
