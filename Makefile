@@ -92,15 +92,15 @@ $(STAMP): requirements.txt requirements-dlib.txt pyproject.toml
 # cores: they render one after the other (50 s each here, against 111 s for the two side by side,
 # where four renderers and their encoders share two cores).
 ONE_TAKE_AT_A_TIME := dialog
-TAKE  = $(PY) -m data_synth $$s --seed $(SEED) --size $(SIZE) $(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s
-TAKE2 = $(PY) -m data_synth $$s --seed $(SEED2) --size $(SIZE) $(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s-take2
+# $(call take,SEED,FOLDER SUFFIX): the command rendering one take of scenario $s
+take = $(PY) -m data_synth $$s --seed $(1) --size $(SIZE) $(if $(FRAMES),--frames $(FRAMES)) --out $(DATA_DIR)/$$s$(2)
 data: venv
 	@for s in $(SCENARIOS); do \
 		if [[ " $(ONE_TAKE_AT_A_TIME) " == *" $$s "* ]]; then \
-			( $(call timed,data $$s,$(TAKE)) ) && ( $(call timed,data $$s-take2,$(TAKE2)) ) || exit 1; \
+			( $(call timed,data $$s,$(call take,$(SEED))) ) && ( $(call timed,data $$s-take2,$(call take,$(SEED2),-take2)) ) || exit 1; \
 		else \
-			( $(call timed,data $$s-take2,$(TAKE2) --quiet) ) & take2=$$!; \
-			( $(call timed,data $$s,$(TAKE)) ) || { wait; exit 1; }; \
+			( $(call timed,data $$s-take2,$(call take,$(SEED2),-take2) --quiet) ) & take2=$$!; \
+			( $(call timed,data $$s,$(call take,$(SEED))) ) || { wait; exit 1; }; \
 			wait $$take2 || exit 1; \
 		fi; \
 	done

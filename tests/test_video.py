@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from replicate.errors import InputError
-from replicate.video import (VideoReader, VideoWriter, concat_videos, frames_every, frames_every_indices, video_info,
-                             write_video)
+from replicate.video import (VideoReader, VideoWriter, concat_videos, cpu_flags, frames_every, frames_every_indices,
+                             video_info, write_video)
 
 
 def frames(n, start=0, size=(64, 48)):
@@ -89,15 +89,7 @@ def test_frames_every_indices_edges():
         frames_every_indices(10, 0, 1.0)
 
 
-def _cpu_flags() -> set:
-    try:
-        text = open("/proc/cpuinfo").read()
-    except OSError:
-        return set()
-    return set(next((line for line in text.splitlines() if line.startswith("flags")), "").split())
-
-
-@pytest.mark.skipif("avx2" not in _cpu_flags(), reason="x264's assembly is held to AVX2 only where the CPU has it")
+@pytest.mark.skipif("avx2" not in cpu_flags(), reason="x264's assembly is held to AVX2 only where the CPU has it")
 def test_the_bitstream_is_that_of_x264_held_to_avx2(tmp_path):
     """The same frames encode to the same bytes on an AVX2 and an AVX-512 machine: the writer's
     output is x264's with its assembly held to AVX2 (x264's AVX-512 routines encode V1 to other

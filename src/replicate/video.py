@@ -7,7 +7,9 @@ with OpenCV and written as browser-playable H.264 MP4 through the ffmpeg binary 
 
 from __future__ import annotations
 
+import functools
 import os
+import platform
 import tempfile
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -17,7 +19,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["VideoReader", "VideoWriter", "write_video", "concat_videos", "video_info", "frames_every",
+__all__ = ["VideoReader", "VideoWriter", "write_video", "concat_videos", "video_info", "cpu_flags", "frames_every",
            "frames_every_indices"]
 
 
@@ -133,6 +135,16 @@ def video_info(path: str | os.PathLike) -> dict:
     return {"frames": n, "fps": reader.fps, "width": reader.size[0], "height": reader.size[1]}
 
 
+@functools.cache
+def cpu_flags() -> frozenset:
+    """The CPU's feature flags as Linux lists them (``/proc/cpuinfo``), empty elsewhere."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return frozenset()
+    return frozenset(next((line for line in text.splitlines() if line.startswith("flags")), "").split())
+
+
 def _x264_asm() -> list[str]:
     """x264's options that hold its assembly to AVX2 on an x86-64 machine that has it, else none.
 
@@ -141,15 +153,8 @@ def _x264_asm() -> list[str]:
     bytes whichever of the lesser flags join it), so a video rendered there was tracked to other
     numbers than on an AVX2-only machine. Other CPUs (no AVX2, not x86) keep x264's own choice.
     """
-    import platform
-
-    if platform.machine().lower() not in ("x86_64", "amd64"):
-        return []
-    try:
-        flags = next((line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags")), "")
-    except OSError:
-        return []
-    return ["-x264-params", "asm=AVX2"] if "avx2" in flags.split() else []
+    x86 = platform.machine().lower() in ("x86_64", "amd64")
+    return ["-x264-params", "asm=AVX2"] if x86 and "avx2" in cpu_flags() else []
 
 
 class VideoWriter:
