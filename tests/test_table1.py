@@ -4,8 +4,9 @@ The expected values (tests/expected/table1.json) are regenerated with `make expe
 to them is explained in its commit. The runs are seeded and deterministic: the same machine gives
 the same values to the last bit. The tolerance allows for the floating-point differences left
 between machines under make's pins (Makefile, replicate.video); the values were recorded on an
-Intel Xeon with AVX-512, and an AMD EPYC (AVX2 only) gives V1's and V2's within it but the
-dialog's not (overlaps differ by up to 0.05; the source is not yet found).
+AMD EPYC (AVX2 only), and an Intel Xeon with AVX-512 gives V1's and V2's the same but the
+dialog's not (overlaps differ by up to 0.05; the source is not yet found: `make fingerprint`
+finds the first stage that differs between two machines).
 """
 
 import json
