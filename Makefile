@@ -5,6 +5,7 @@
 #   make bench   venv + every bench/*.py
 #   make data    render the synthetic videos into data/synth/{no,expressions,dialog}[-take2]
 #   make expected  regenerate tests/expected/table1.json (the values CI checks)
+#   make fingerprint  digests of each stage of the dialog row of Table 1 (COMPARE=another machine's record)
 #   make clean   remove _build/        make distclean   also remove data/ and .venv/
 #
 # Overridable: SEED (1), SEED2 (2, the second take), SIZE (320x240), FRAMES (empty: the generator's default length),
@@ -50,7 +51,7 @@ timed = t0=$$(date +%s%N); l0=$(load_average); $(2); rc=$$?; dt=$$(( ($$(date +%
 	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s wall, $$cpu s CPU (load average $$l0 before, \
 	$(load_average) after)"; exit $$rc
 
-.PHONY: all venv data book book-stages test bench expected clean distclean
+.PHONY: all venv data book book-stages test bench expected fingerprint clean distclean
 
 # One BLAS thread a process. The build runs as many processes as there are cores (the renders'
 # workers, book/parallel.py's jobs, the notebooks' kernels), and OpenBLAS's own threads, one per
@@ -122,6 +123,10 @@ test: venv
 # regenerate tests/expected/table1.json (explain the change in its commit)
 expected: venv
 	@$(call timed,expected,$(PY) tests/table_run.py)
+
+# digests of each stage of Table 1's dialog row, to find where two machines' values part
+fingerprint: venv
+	@$(call timed,fingerprint,$(PY) tests/fingerprint.py $(if $(COMPARE),--compare $(COMPARE)))
 
 bench: venv
 	@shopt -s nullglob; scripts=(bench/*.py); \
