@@ -26,10 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
+import replicate
 from replicate.io import write_text_atomic
 from replicate.landmarks import write_pts
 from replicate.processes import start_method
-from replicate.video import VideoWriter, concat_videos
+from replicate.video import VideoWriter, _x264_asm, concat_videos
 
 from . import __version__
 from .behaviour import SCENARIOS, controls_from_timeline, make_timeline
@@ -40,14 +41,20 @@ __all__ = ["generator_hash", "annotated_frames", "parse_size", "simulate", "rend
 
 MAX_ANNOTATIONS = 150
 _SEGMENT = 500   # frames per independently encoded piece of the video
+#: The modules of ``replicate`` whose code decides the rendered and encoded frames.
+_REPLICATE_SOURCES = ("mesh.py", "video.py")
 
 
 def generator_hash() -> str:
-    """SHA-256 (first 16 hex digits) of the generator's source files: changes when it does."""
+    """SHA-256 (first 16 hex digits) of what decides the videos' bytes: the generator's source
+    files, the modules of ``replicate`` it rasterises and encodes with, and the encoder's options
+    on this machine. Changes when any of them does."""
     h = hashlib.sha256()
-    for f in sorted(Path(__file__).parent.glob("*.py")):
+    package = Path(replicate.__file__).parent
+    for f in sorted(Path(__file__).parent.glob("*.py")) + [package / m for m in _REPLICATE_SOURCES]:
         h.update(f.name.encode())
         h.update(f.read_bytes())
+    h.update(" ".join(_x264_asm()).encode())
     return h.hexdigest()[:16]
 
 
