@@ -4,7 +4,7 @@
 #   make test    venv + pytest (all tests)
 #   make bench   venv + every bench/*.py
 #   make data    render the synthetic videos into data/synth/{no,expressions,dialog}[-take2]
-#   make expected  regenerate tests/expected/table1.json (the values CI checks)
+#   make expected  regenerate tests/expected/table1-<this machine's kind>.json (the values CI checks)
 #   make fingerprint  digests of each stage of the dialog row of Table 1 (COMPARE=another machine's record)
 #   make clean   remove _build/        make distclean   also remove data/ and .venv/
 #
@@ -30,7 +30,7 @@ TEST_WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
 # and numpy without its AVX-512 loops (numpy 2.4 names them X86_V4, AVX512_ICL and AVX512_SPR; the
 # older names are kept for older numpy). The tracker amplifies last-bit differences: V1's trajectory
 # moved by up to 5.5 (of a range of 30) when numpy, OpenBLAS and OpenCV were held to SSE on an AVX2
-# machine, and tests/expected/table1.json recorded on one CPU failed on another (V1's jitter 1.38
+# machine, and a table recorded on one CPU failed on another (V1's jitter 1.38
 # against 1.19). An AVX2 machine computes the same with and without these pins. (x264 is held to
 # AVX2 by replicate.video itself; OpenCV's AVX-512 code changed nothing here.)
 ifneq ($(shell grep -m1 -ow avx2 /proc/cpuinfo 2>/dev/null),)
@@ -120,7 +120,7 @@ book-stages: venv data
 test: venv
 	@$(call timed,test,$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS))
 
-# regenerate tests/expected/table1.json (explain the change in its commit)
+# regenerate this machine's kind's tests/expected/table1-<kind>.json (explain the change in its commit)
 expected: venv
 	@$(call timed,expected,$(PY) tests/table_run.py)
 

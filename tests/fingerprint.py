@@ -8,8 +8,8 @@ model, score) and prints a digest of each stage's output, with the libraries' CP
 they report it. Run it on both machines and compare: the first stage whose digest differs is
 where to look.
 
-    make fingerprint        # prints, and writes tests/fingerprints/<this cpu>.json
-    make fingerprint COMPARE=tests/fingerprints/<other cpu>.json
+    make fingerprint        # prints, and writes tests/fingerprints/<this machine's kind>.json
+    make fingerprint COMPARE=tests/fingerprints/<another kind>.json
 
 Each record of a stage holds the SHA-1 of its arrays' bytes and, for floating-point output, the
 sum of its absolute values (for the size of a difference, not only its presence).
@@ -26,6 +26,8 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from table_run import cpu_kind
 
 #: The environment variables that hold the libraries' dispatch (Makefile).
 PINS = ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS", "NPY_DISABLE_CPU_FEATURES", "OPENCV_FOR_THREADS_NUM")
@@ -62,7 +64,7 @@ def dispatch() -> dict:
     from replicate.video import _x264_asm, cpu_flags
 
     model = re.search(r"model name\s*:\s*(.*)", Path("/proc/cpuinfo").read_text()) if Path("/proc/cpuinfo").exists() else None
-    return {"cpu": model.group(1).strip() if model else platform.processor(),
+    return {"cpu": model.group(1).strip() if model else platform.processor(), "kind": cpu_kind(),
             "avx512f": "avx512f" in cpu_flags(),
             # numpy's dispatch targets that are active (X86_V2, X86_V3, X86_V4 and AVX512_*)
             "numpy_active": sorted(k for k, v in __cpu_features__.items() if v and k.startswith(("X86_V", "AVX512_"))),
@@ -118,7 +120,7 @@ def stages(workdir: Path):
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, help="write the record here (JSON; default tests/fingerprints/<cpu>.json)")
+    ap.add_argument("--out", type=Path, help="write the record here (JSON; default tests/fingerprints/<kind>.json, table_run.cpu_kind)")
     ap.add_argument("--compare", type=Path, help="another machine's record: report the first stage that differs")
     args = ap.parse_args()
     other = json.loads(args.compare.read_text()) if args.compare else None
@@ -133,7 +135,7 @@ def main() -> int:
                 verdict = "  same" if theirs.get("sha1") == r["sha1"] else f"  DIFFERS (theirs {theirs})"
             print(f"{stage:>14}: {r}{verdict}", flush=True)
     from replicate.io import write_text_atomic
-    out = args.out or Path(__file__).parent / "fingerprints" / (re.sub(r"[^a-z0-9]+", "-", record["dispatch"]["cpu"].lower()).strip("-") + ".json")
+    out = args.out or Path(__file__).parent / "fingerprints" / f"{cpu_kind()}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out, json.dumps(record, indent=1) + "\n")
     print(f"wrote {out}", file=sys.stderr)

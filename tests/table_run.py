@@ -4,15 +4,48 @@ The book runs the paper's sizes (317, 1069 and 20000 frames); the test runs V1 a
 length and the dialog at 3000 frames, so that CI stays within minutes. Same seeds, same numbers.
 """
 
+import platform
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-EXPECTED = ROOT / "tests" / "expected" / "table1.json"
+#: One recorded table per kind of machine (:func:`cpu_kind`): ``table1-<kind>.json``.
+EXPECTED_DIR = ROOT / "tests" / "expected"
 VIDEOS = (("no", "V1", None), ("expressions", "V2", None), ("dialog", "V3", 3000))
 KINDS = ("position", "speed")
 #: The columns of each side of the table (scores against the training video, and held out).
 MODELS = {"training": ("ours", "ours_no_residuals", "ar2", "iid", "take2"),
           "heldout": ("ours", "ours_no_residuals", "ar2", "iid", "replay")}
+
+
+def cpu_kind() -> str:
+    """The kind of machine as far as the table's numbers go: the CPU's maker and its widest vector
+    instructions (``AuthenticAMD-avx2``, ``GenuineIntel-avx512``), or the architecture elsewhere.
+
+    Under make's pins the same code computes the same table on machines of one kind; two kinds can
+    part in the last bits, which the 3000-frame dialog amplifies (README, tests/fingerprint.py).
+    """
+    from replicate.video import cpu_flags
+
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        text = ""
+    vendor = next((line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("vendor_id")), None)
+    if vendor is None:
+        return platform.machine().lower() or "unknown"
+    flags = cpu_flags()
+    return f"{vendor}-" + ("avx512" if "avx512f" in flags else "avx2" if "avx2" in flags else "sse")
+
+
+def expected_file(kind: str, folder: Path = EXPECTED_DIR) -> Path:
+    """The recorded table for machines of ``kind``; for a kind with none, one of the same maker,
+    else any (the test then says which it compares with)."""
+    recorded = sorted(folder.glob("table1-*.json"))
+    if not recorded:
+        raise FileNotFoundError(f"no recorded table in {folder}: run make expected")
+    kinds = {p.stem.removeprefix("table1-"): p for p in recorded}
+    maker = kind.split("-")[0]
+    return kinds.get(kind) or next((p for k, p in kinds.items() if k.split("-")[0] == maker), recorded[0])
 
 
 def _execute(scenario: str, label: str, workdir: Path) -> None:
@@ -76,5 +109,6 @@ if __name__ == "__main__":
         values = table(run(Path(tmp)))
     from replicate.io import write_text_atomic
 
-    write_text_atomic(EXPECTED, json.dumps(values, indent=1, sort_keys=True) + "\n")
-    print(f"wrote {EXPECTED}", file=sys.stderr)
+    out = EXPECTED_DIR / f"table1-{cpu_kind()}.json"
+    write_text_atomic(out, json.dumps(values, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {out}", file=sys.stderr)

@@ -1,19 +1,21 @@
 """Table 1 end to end: the per-video notebook on the synthetic videos, against recorded values.
 
-The expected values (tests/expected/table1.json) are regenerated with `make expected`; a change
-to them is explained in its commit. The runs are seeded and deterministic: the same machine gives
-the same values to the last bit. The tolerance allows for the floating-point differences left
-between machines under make's pins (Makefile, replicate.video); the values were recorded on an
-AMD EPYC (AVX2 only), and an Intel Xeon with AVX-512 gives V1's and V2's the same but the
-dialog's not (overlaps differ by up to 0.05; the source is not yet found: `make fingerprint`
-finds the first stage that differs between two machines).
+The expected values (tests/expected/table1-<kind>.json, one file per kind of machine) are
+regenerated with `make expected`, which writes this machine's; a change to them is explained in
+its commit. The runs are seeded and deterministic: the same machine gives the same values to the
+last bit, and under make's pins (Makefile, replicate.video) so do machines of one kind (a CPU
+maker and its widest vector instructions, table_run.cpu_kind). Two kinds can differ: an AMD EPYC
+(AVX2 only) and an Intel Xeon with AVX-512 give V1's and V2's values the same but not the
+3000-frame dialog's (overlaps differ by up to 0.05; the source is not yet found, and
+`make fingerprint` finds the first stage where two machines part). So each kind has its own
+file; the tolerance allows for what is left within a kind.
 """
 
 import json
 
 import pytest
 
-from table_run import EXPECTED, table, run
+from table_run import cpu_kind, expected_file, table, run
 
 TOLERANCE = 0.01       # on overlaps in [0, 1]; 5% relative on the claims' ratios
 
@@ -24,14 +26,17 @@ def results(tmp_path_factory):
 
 
 def test_values_match_the_recorded_expectations(results):
-    expected = json.loads(EXPECTED.read_text())
+    kind = cpu_kind()
+    path = expected_file(kind)
+    expected = json.loads(path.read_text())
     got = table(results)
     for video, cells in expected.items():
         for key, value in cells.items():
+            where = (video, key, f"{kind} against {path.name}")
             if key.endswith(("_position", "_speed")):
-                assert got[video][key] == pytest.approx(value, abs=TOLERANCE), (video, key)
+                assert got[video][key] == pytest.approx(value, abs=TOLERANCE), where
             else:
-                assert got[video][key] == pytest.approx(value, rel=0.05, abs=1e-3), (video, key)
+                assert got[video][key] == pytest.approx(value, rel=0.05, abs=1e-3), where
 
 
 def test_ours_beats_ar2_on_the_structured_videos(results):
