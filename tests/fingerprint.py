@@ -84,22 +84,22 @@ def _ffmpeg_cpu_flags() -> str | None:
     return hex(ctypes.CDLL(str(libs[0])).av_get_cpu_flags()) if libs else None
 
 
-def stages(workdir: Path):
-    """Yield ``(stage, record)`` for each stage of the dialog row, in pipeline order."""
+def stages(workdir: Path, frames: int = FRAMES):
+    """Yield ``(stage, record)`` for each stage of the dialog row (``frames`` long), in pipeline order."""
     from data_synth.generate import render_sequence, simulate
     from data_synth.render import Renderer
     from replicate import evaluation, tracking_cache
     from replicate.video import VideoReader
 
-    _, controls, pose = simulate(SCENARIO, 1, FRAMES, 25.0)
+    _, controls, pose = simulate(SCENARIO, 1, frames, 25.0)
     yield "simulate", digest(controls, pose)
     renderer = Renderer((320, 240), noise_seed=1)
     points = []
-    frames = (points.append(pt) or frame for frame, pt in
+    images = (points.append(pt) or image for image, pt in
               (renderer.render(c, p, i) for i, (c, p) in enumerate(zip(controls, pose))))
-    yield "render", {**digest(frames), "landmarks": digest(np.stack(points))}
+    yield "render", {**digest(images), "landmarks": digest(np.stack(points))}
     for seed in (1, 2):
-        render_sequence(SCENARIO, workdir / f"take{seed}", seed=seed, n_frames=FRAMES, progress=False)
+        render_sequence(SCENARIO, workdir / f"take{seed}", seed=seed, n_frames=frames, progress=False)
     video = (workdir / "take1" / "video.mp4").read_bytes()
     yield "encode", {"sha1": hashlib.sha1(video).hexdigest()[:16], "bytes": len(video)}
     yield "decode", digest(iter(VideoReader(workdir / "take1" / "video.mp4")))
@@ -121,13 +121,15 @@ def stages(workdir: Path):
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, help="write the record here (JSON; default tests/fingerprints/<kind>.json, table_run.cpu_kind)")
+    ap.add_argument("--frames", type=int, default=FRAMES,
+                    help=f"the dialog's length (default {FRAMES}, Table 1's; shorter for an emulator)")
     ap.add_argument("--compare", type=Path, help="another machine's record: report the first stage that differs")
     args = ap.parse_args()
     other = json.loads(args.compare.read_text()) if args.compare else None
-    record = {"dispatch": dispatch(), "stages": {}}
+    record = {"dispatch": dispatch(), "frames": args.frames, "stages": {}}
     print(json.dumps(record["dispatch"], indent=1))
     with tempfile.TemporaryDirectory() as tmp:
-        for stage, r in stages(Path(tmp)):
+        for stage, r in stages(Path(tmp), args.frames):
             record["stages"][stage] = r
             verdict = ""
             if other is not None:
