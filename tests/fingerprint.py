@@ -20,7 +20,6 @@ import hashlib
 import json
 import os
 import platform
-import re
 import sys
 import tempfile
 from pathlib import Path
@@ -61,11 +60,9 @@ def dispatch() -> dict:
     import cv2
     from numpy._core._multiarray_umath import __cpu_features__
 
-    from replicate.video import _x264_asm, cpu_flags
+    from replicate.video import _x264_asm, cpu_info
 
-    model = re.search(r"model name\s*:\s*(.*)", Path("/proc/cpuinfo").read_text()) if Path("/proc/cpuinfo").exists() else None
-    return {"cpu": model.group(1).strip() if model else platform.processor(), "kind": cpu_kind(),
-            "avx512f": "avx512f" in cpu_flags(),
+    return {"cpu": cpu_info().get("model name", platform.processor()), "kind": cpu_kind(),
             # numpy's dispatch targets that are active (X86_V2, X86_V3, X86_V4 and AVX512_*)
             "numpy_active": sorted(k for k, v in __cpu_features__.items() if v and k.startswith(("X86_V", "AVX512_"))),
             "pins": {k: os.environ.get(k) for k in PINS},

@@ -24,13 +24,9 @@ def cpu_kind() -> str:
     Under make's pins the same code computes the same table on machines of one kind; two kinds can
     part in the last bits, which the 3000-frame dialog amplifies (README, tests/fingerprint.py).
     """
-    from replicate.video import cpu_flags
+    from replicate.video import cpu_flags, cpu_info
 
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        text = ""
-    vendor = next((line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("vendor_id")), None)
+    vendor = cpu_info().get("vendor_id")
     if vendor is None:
         return platform.machine().lower() or "unknown"
     flags = cpu_flags()

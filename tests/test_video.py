@@ -1,10 +1,12 @@
 """Tests of video reading, writing and joining."""
 
+import platform
+
 import numpy as np
 import pytest
 
 from replicate.errors import InputError
-from replicate.video import (VideoReader, VideoWriter, concat_videos, cpu_flags, frames_every, frames_every_indices,
+from replicate.video import (VideoReader, VideoWriter, concat_videos, cpu_flags, cpu_info, frames_every, frames_every_indices,
                              video_info, write_video)
 
 
@@ -87,6 +89,14 @@ def test_frames_every_indices_edges():
     assert frames_every_indices(10, 30, 0.1).tolist() == [0, 3, 6, 9]
     with pytest.raises(ValueError):
         frames_every_indices(10, 0, 1.0)
+
+
+@pytest.mark.skipif(not cpu_info() or platform.machine() != "x86_64",
+                    reason="the fields of Linux's /proc/cpuinfo on x86-64")
+def test_cpu_info_is_the_first_processors_fields():
+    info = cpu_info()
+    assert info["processor"] == "0" and info["vendor_id"] and info["model name"]
+    assert cpu_flags() == frozenset(info["flags"].split()) and "sse2" in cpu_flags()
 
 
 @pytest.mark.skipif("avx2" not in cpu_flags(), reason="x264's assembly is held to AVX2 only where the CPU has it")

@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["VideoReader", "VideoWriter", "write_video", "concat_videos", "video_info", "cpu_flags", "frames_every",
+__all__ = ["VideoReader", "VideoWriter", "write_video", "concat_videos", "video_info", "cpu_info", "cpu_flags", "frames_every",
            "frames_every_indices"]
 
 
@@ -136,13 +136,20 @@ def video_info(path: str | os.PathLike) -> dict:
 
 
 @functools.cache
-def cpu_flags() -> frozenset:
-    """The CPU's feature flags as Linux lists them (``/proc/cpuinfo``), empty elsewhere."""
+def cpu_info() -> dict[str, str]:
+    """The first CPU's fields as Linux lists them in ``/proc/cpuinfo`` (``vendor_id``,
+    ``model name``, ``flags``, ...), read once; empty elsewhere."""
     try:
         text = Path("/proc/cpuinfo").read_text()
     except OSError:
-        return frozenset()
-    return frozenset(next((line for line in text.splitlines() if line.startswith("flags")), "").split())
+        return {}
+    first = text.split("\n\n", 1)[0]
+    return {k.strip(): v.strip() for k, _, v in (line.partition(":") for line in first.splitlines())}
+
+
+def cpu_flags() -> frozenset:
+    """The CPU's feature flags as Linux lists them (:func:`cpu_info`), empty elsewhere."""
+    return frozenset(cpu_info().get("flags", "").split())
 
 
 def _x264_asm() -> list[str]:
