@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from table_run import cpu_kind
+from table_run import cpu_kind, numpy_active_targets
 
 #: The environment variables that hold the libraries' dispatch (Makefile).
 PINS = ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS", "NPY_DISABLE_CPU_FEATURES", "OPENCV_FOR_THREADS_NUM")
@@ -58,13 +58,11 @@ def model_arrays(obj, depth: int = 3) -> list:
 def dispatch() -> dict:
     """What each numerical library picked on this CPU, as it reports it."""
     import cv2
-    from numpy._core._multiarray_umath import __cpu_features__
 
     from replicate.video import _x264_asm, cpu_info
 
     return {"cpu": cpu_info().get("model name", platform.processor()), "kind": cpu_kind(),
-            # numpy's dispatch targets that are active (X86_V2, X86_V3, X86_V4 and AVX512_*)
-            "numpy_active": sorted(k for k, v in __cpu_features__.items() if v and k.startswith(("X86_V", "AVX512_"))),
+            "numpy_active": numpy_active_targets(),
             "pins": {k: os.environ.get(k) for k in PINS},
             "ipp": cv2.ipp.getIppVersion() if cv2.ipp.useIPP() else "off",
             "ffmpeg_cpu_flags": _ffmpeg_cpu_flags(),
@@ -105,11 +103,10 @@ def stages(workdir: Path, frames: int = FRAMES):
     yield "track", digest(tracked.result.c, tracked.result.T)
     take2 = tracking_cache.track_take(tracked, workdir / "take2" / "video.mp4", workdir / "take2" / "annotations")
     yield "track take 2", digest(take2.c, take2.T)
-    fitted = evaluation.fit(tracked.result.c, tracked.fps, reference=take2.c)
-    bm = fitted.models["behaviour"]
+    results, models, _ = evaluation.evaluate(tracked.result.c, tracked.fps, reference=take2.c)
+    bm = models["behaviour"]
     yield "segmentation", digest(bm.pieces_)
     yield "groups", digest(bm.labels_, *[a for g in bm.groups_ for a in model_arrays(g)])
-    results, _, _ = evaluation.evaluate(tracked.result.c, tracked.fps, reference=take2.c)
     scores = json.dumps(results["scores"], sort_keys=True)
     yield "scores", {"sha1": hashlib.sha1(scores.encode()).hexdigest()[:16],
                      "training_ours_position": results["scores"]["training"]["ours"]["position"]["mu"]}

@@ -33,6 +33,14 @@ def cpu_kind() -> str:
     return f"{vendor}-" + ("avx512" if "avx512f" in flags else "avx2" if "avx2" in flags else "sse")
 
 
+def numpy_active_targets() -> list[str]:
+    """numpy's dispatch targets that run on this machine (``X86_V3``; ``X86_V4`` or ``AVX512_*``
+    where make's ``NPY_DISABLE_CPU_FEATURES`` does not hold them back)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    return [t for t in __cpu_dispatch__ if __cpu_features__.get(t)]
+
+
 def expected_file(kind: str, folder: Path = EXPECTED_DIR) -> Path:
     """The recorded table for machines of ``kind``; for a kind with none, one of the same maker,
     else any (the test then says which it compares with)."""

@@ -45,7 +45,7 @@ def test_report_runs_from_an_installed_wheel(tmp_path):
 def test_make_holds_numpy_to_avx2():
     """Under make's variables numpy runs no AVX-512 loop, whatever the CPU: its AVX-512 loops give
     other last bits, which the tracker amplifies (numpy 2.4 calls them X86_V4, AVX512_ICL, AVX512_SPR)."""
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    from table_run import numpy_active_targets
 
-    active = [t for t in __cpu_dispatch__ if __cpu_features__.get(t)]
+    active = numpy_active_targets()
     assert not [t for t in active if "512" in t or t == "X86_V4"], active
