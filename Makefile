@@ -38,18 +38,23 @@ export OPENBLAS_CORETYPE := Haswell
 export NPY_DISABLE_CPU_FEATURES := X86_V4 AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR
 endif
 
-# Prints "[time] LABEL: N.N s wall, N.N s CPU (load average L before, L after)" after running the
-# rest of the line, as book/build.py does for its stages: on a shared machine the CPU seconds (of
-# the command and its children: bash's `times`) are the work, the wall seconds include the waiting.
+# Prints "[time] LABEL: N.N s wall, N.N s CPU (machine busy B core-s; load average L before, L after)"
+# after running the rest of the line, as book/build.py does for its stages: on a shared machine the
+# CPU seconds (of the command and its children: bash's `times`) are the work, the wall seconds
+# include the waiting. The machine's busy core-seconds (/proc/stat's first line: all but idle and
+# I/O wait) also count processes that are no child of the command's, such as the workers of the
+# Dask cluster the sweep page starts, and whatever else the machine runs meanwhile.
 # (Commas inside the command must be hidden in a variable: $(call) splits its arguments on them.)
 # (`times` runs in this shell, written to a file: in a command substitution it would time the
 # substitution's own subshell.)
 load_average = $$(cut -d' ' -f1 /proc/loadavg)
-timed = t0=$$(date +%s%N); l0=$(load_average); $(2); rc=$$?; dt=$$(( ($$(date +%s%N) - t0) / 100000000 )); \
+busy_ticks = $$(awk 'NR == 1 { print $$2 + $$3 + $$4 + $$7 + $$8 + $$9 }' /proc/stat)
+timed = t0=$$(date +%s%N); l0=$(load_average); b0=$(busy_ticks); $(2); rc=$$?; \
+	dt=$$(( ($$(date +%s%N) - t0) / 100000000 )); db=$$(( ($(busy_ticks) - b0) * 10 / $$(getconf CLK_TCK) )); \
 	tf=$$(mktemp); times > $$tf; cpu=$$(awk 'NR == 2 { split($$1, u, /[ms]/); split($$2, s, /[ms]/); \
 	printf "%.1f", 60 * (u[1] + s[1]) + u[2] + s[2] }' $$tf); rm -f $$tf; \
-	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s wall, $$cpu s CPU (load average $$l0 before, \
-	$(load_average) after)"; exit $$rc
+	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s wall, $$cpu s CPU (machine busy \
+	$$((db / 10)).$$((db % 10)) core-s; load average $$l0 before, $(load_average) after)"; exit $$rc
 
 .PHONY: all venv data book book-stages test bench expected fingerprint clean distclean
 

@@ -66,7 +66,7 @@ from urllib.parse import unquote, urlparse
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import check_html  # noqa: E402  (book/check_html.py, beside this script)
-from parallel import Job, cpu_seconds, default_workers, run_jobs  # noqa: E402  (book/parallel.py)
+from parallel import Job, busy_seconds, cpu_seconds, default_workers, run_jobs  # noqa: E402  (book/parallel.py)
 
 ROOT = Path(__file__).resolve().parent.parent
 BOOK = ROOT / "book"
@@ -219,12 +219,21 @@ def log(msg: str) -> None:
 
 @contextmanager
 def stage(name: str):
-    """Print ``[time] book NAME: wall, CPU (load)`` after the block: the CPU seconds of this
-    process and its children tell the work apart from the waiting on a busy machine."""
-    t, c, load = time.perf_counter(), cpu_seconds(), os.getloadavg()[0]
+    """Print ``[time] book NAME: wall, CPU (machine busy, load)`` after the block: the CPU seconds
+    of this process and its children tell the work apart from the waiting on a busy machine; the
+    machine's busy core-seconds (:func:`parallel.busy_seconds`) also count what is not a child."""
+    t, c, b, load = time.perf_counter(), cpu_seconds(), busy_seconds(), os.getloadavg()[0]
     yield
-    print(f"[time] book {name}: {time.perf_counter() - t:.1f} s wall, {cpu_seconds() - c:.1f} s CPU "
-          f"(load average {load:.1f} before, {os.getloadavg()[0]:.1f} after)", flush=True)
+    busy = _busy_since(b)
+    print(f"[time] book {name}: {time.perf_counter() - t:.1f} s wall, {cpu_seconds() - c:.1f} s CPU ("
+          + (f"machine busy {busy:.1f} core-s; " if busy is not None else "")
+          + f"load average {load:.1f} before, {os.getloadavg()[0]:.1f} after)", flush=True)
+
+
+def _busy_since(before: float | None) -> float | None:
+    """The machine's busy core-seconds since ``before`` (:func:`parallel.busy_seconds`), if known."""
+    now = busy_seconds()
+    return None if before is None or now is None else now - before
 
 
 class BuildError(RuntimeError):
@@ -430,7 +439,7 @@ def main(argv=None) -> int:
     try:
         if not data_dir.is_dir():
             raise BuildError(f"{data_dir}: no data folder; run `make data` first (or pass --data-dir)")
-        t0, c0 = time.perf_counter(), cpu_seconds()
+        t0, c0, b0 = time.perf_counter(), cpu_seconds(), busy_seconds()
         real_dir = Path(args.real_dir).resolve() if args.real_dir else None
         clips = real_clips(real_dir, out)
         book_params.update(cache_dir=str(out / "cache"), real_every=REAL_BUILD_EVERY,
@@ -444,7 +453,7 @@ def main(argv=None) -> int:
             import replicate.tracking_cache  # noqa: F401
 
             run_jobs(tracking_jobs(data_dir, clips, out / "cache"), workers,
-                     on_done=lambda job, _, sec: log(f"{job.name} ({sec:.1f} s)"))
+                     on_done=lambda job, _, wall, cpu: log(f"{job.name} ({wall:.1f} s wall, {cpu:.1f} s CPU)"))
             from replicate.tracking_cache import prune
 
             for path in prune(out / "cache", started):
@@ -453,7 +462,7 @@ def main(argv=None) -> int:
             runs = template_runs(src, data_dir, book_params) + real_runs(src, real_dir, clips, book_params)
             book_params["tracked_videos"] = {params["name"]: {k: params[k] for k in TRACKED_KEYS} for _, params in runs}
             run_jobs(notebook_jobs(src, notebooks, runs, book_params), workers,
-                     on_done=lambda job, _, sec: log(f"executed {job.name} ({sec:.1f} s)"))
+                     on_done=lambda job, _, wall, cpu: log(f"executed {job.name} ({wall:.1f} s wall, {cpu:.1f} s CPU)"))
         if args.no_html:
             return 0
         with stage("html"):
@@ -472,7 +481,9 @@ def main(argv=None) -> int:
         with stage("check"):
             log(f"{check_media(html_dir)} video links resolve")
             log(check_pages(html_dir))
-        print(f"[time] book total: {time.perf_counter() - t0:.1f} s wall, {cpu_seconds() - c0:.1f} s CPU", flush=True)
+        busy = _busy_since(b0)
+        print(f"[time] book total: {time.perf_counter() - t0:.1f} s wall, {cpu_seconds() - c0:.1f} s CPU"
+              + (f" (machine busy {busy:.1f} core-s)" if busy is not None else ""), flush=True)
         log(f"open {html_dir / 'index.html'}")
     except BuildError as e:
         print(f"[book] error: {e}", file=sys.stderr, flush=True)

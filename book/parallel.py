@@ -15,6 +15,7 @@ import resource
 import time
 import traceback
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable
 
 
@@ -39,25 +40,45 @@ def cpu_seconds() -> float:
                for f in ("ru_utime", "ru_stime"))
 
 
+def busy_seconds() -> float | None:
+    """Core-seconds the whole machine has spent busy since boot (``/proc/stat``: all but idle and
+    I/O wait), or None where there is no such file. Unlike :func:`cpu_seconds`, it also counts
+    processes that are not this one's waited-for children, such as a Dask cluster's workers
+    (forked from a forkserver) that a notebook starts, and anything else the machine runs."""
+    try:
+        ticks = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (sum(ticks[:8]) - ticks[3] - ticks[4]) / os.sysconf("SC_CLK_TCK")
+
+
 def _child(conn, fn, args) -> None:
-    """Run one job in a worker process and send ``(ok, result or exception, seconds)`` back."""
+    """Run one job in a worker process and send ``(ok, result or exception, (wall, CPU seconds))``
+    back: the CPU of this process from here on and of the children it waited for (a notebook's
+    kernel, a pool's workers); a new process has waited for none yet."""
     from replicate.outputs import raise_on_signals
 
     raise_on_signals()             # a terminate from the parent unwinds the job (its kernel is shut down)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), cpu_seconds()
+
+    def spent():
+        return time.perf_counter() - t, cpu_seconds() - c
+
     try:
-        conn.send((True, fn(*args), time.perf_counter() - t))
+        value = fn(*args)
+        conn.send((True, value, spent()))
     except BaseException as err:   # noqa: BLE001 -- every failure goes back to the parent
         try:
-            conn.send((False, err, time.perf_counter() - t))
+            conn.send((False, err, spent()))
         except Exception:          # an exception that does not pickle: its text
-            conn.send((False, RuntimeError("".join(traceback.format_exception(err))), time.perf_counter() - t))
+            conn.send((False, RuntimeError("".join(traceback.format_exception(err))), spent()))
 
 
-def run_jobs(jobs: list[Job], workers: int, on_done: Callable[[Job, Any, float], None] | None = None) -> dict:
+def run_jobs(jobs: list[Job], workers: int,
+             on_done: Callable[[Job, Any, float, float], None] | None = None) -> dict:
     """Run ``jobs``, at most ``workers`` at a time, each in a process of its own; ``{name: result}``.
 
-    ``on_done(job, result, seconds)`` is called in this process as each finishes. The first
+    ``on_done(job, result, wall seconds, CPU seconds)`` is called in this process as each finishes. The first
     exception a job raises is raised here; on it, or on any exception in this process (an
     interrupt), the running jobs are terminated and waited for, so none outlives the build.
     """
@@ -86,16 +107,16 @@ def run_jobs(jobs: list[Job], workers: int, on_done: Callable[[Job, Any, float],
             for conn in multiprocessing.connection.wait(list(running)):
                 job, proc = running.pop(conn)
                 try:
-                    ok, value, seconds = conn.recv()
+                    ok, value, (wall, cpu) = conn.recv()
                 except EOFError:
-                    ok, value, seconds = False, None, 0.0
+                    ok, value, wall, cpu = False, None, 0.0, 0.0
                 proc.join()
                 if not ok:
                     raise value if value is not None else RuntimeError(
                         f"job {job.name!r} died (exit code {proc.exitcode})")
                 results[job.name] = value
                 if on_done is not None:
-                    on_done(job, value, seconds)
+                    on_done(job, value, wall, cpu)
     finally:
         for _, proc in running.values():
             proc.terminate()
