@@ -69,6 +69,13 @@ export OPENBLAS_NUM_THREADS ?= 1
 # dialog cost 6.6-7.4 ms of CPU a frame with two OpenCV threads and 3.7-3.9 ms with one, with
 # the same wall time and the same frames bit for bit (tracking: the same c and T).
 export OPENCV_FOR_THREADS_NUM ?= 1
+# Python's compiled modules, written once and kept in the venv (PYTHONPYCACHEPREFIX: nothing is
+# written into the checkout or site-packages). A machine that sets PYTHONDONTWRITEBYTECODE (this
+# one's does) otherwise compiles every module again in every process: importing the notebooks'
+# libraries took 7.0 s of CPU from source and 2.4 s from bytecode, and a build starts a fresh
+# interpreter for every render, notebook kernel and HTML build.
+export PYTHONPYCACHEPREFIX := $(abspath $(VENV))/pycache
+export PYTHONDONTWRITEBYTECODE :=
 
 all: book
 
