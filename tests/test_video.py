@@ -125,3 +125,24 @@ def test_the_bitstream_is_that_of_x264_held_to_avx2(tmp_path):
         gen.send(np.ascontiguousarray(f))
     gen.close()
     assert (tmp_path / "ours.mp4").read_bytes() == (tmp_path / "avx2.mp4").read_bytes()
+
+
+def test_one_decoding_thread_gives_the_frames_of_ffmpegs_default(tmp_path):
+    # the reader decodes on one thread (replicate.video._capture); FFmpeg's frame threads, one per
+    # core by default, must give the same pixels, with motion so that frames refer to each other
+    import cv2
+
+    rng = np.random.default_rng(0)
+    texture = rng.integers(0, 256, (96, 128, 3), dtype=np.uint8)
+    path = tmp_path / "moving.mp4"
+    write_video(path, np.stack([np.roll(texture, (k, 2 * k), axis=(0, 1)) for k in range(40)]), fps=25)
+    cap = cv2.VideoCapture(str(path))
+    default = []
+    while (got := cap.read())[0]:
+        default.append(got[1])
+    cap.release()
+    ours = np.stack(list(VideoReader(path)))
+    assert len(default) == len(ours) == 40 and np.array_equal(np.stack(default), ours)
+    from replicate.video import _capture
+
+    assert _capture(path).get(cv2.CAP_PROP_N_THREADS) == 1

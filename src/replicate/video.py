@@ -23,6 +23,16 @@ __all__ = ["VideoReader", "VideoWriter", "write_video", "concat_videos", "video_
            "frames_every_indices"]
 
 
+def _capture(path) -> cv2.VideoCapture:
+    """OpenCV's reader of ``path``, decoding on one thread.
+
+    The frames are the same with any number of threads, and the build gives each process a core
+    of its own: decoding the dialog's 20000 frames took 5.6 s of CPU and wall time with one
+    thread, and 7.1 s of CPU (6.1 s of wall) with FFmpeg's default of one per core.
+    """
+    return cv2.VideoCapture(str(path), cv2.CAP_ANY, [cv2.CAP_PROP_N_THREADS, 1])
+
+
 class VideoReader:
     """Lazy, sequential or random access to the frames of a video file.
 
@@ -50,7 +60,7 @@ class VideoReader:
         self.path = Path(path)
         if not self.path.is_file():
             raise FileNotFoundError(f"{self.path}: no such video file")
-        cap = cv2.VideoCapture(str(self.path))
+        cap = _capture(self.path)
         ok, first = cap.read() if cap.isOpened() else (False, None)
         if not ok:
             cap.release()
@@ -67,7 +77,7 @@ class VideoReader:
 
     def __iter__(self) -> Iterator[np.ndarray]:
         """Yield every frame in order, as ``(height, width, 3)`` uint8 BGR arrays."""
-        cap = cv2.VideoCapture(str(self.path))
+        cap = _capture(self.path)
         try:
             while True:
                 ok, frame = cap.read()
@@ -97,7 +107,7 @@ class VideoReader:
         wanted = set(indices)
         got: dict[int, np.ndarray] = {}
         if wanted:
-            cap = cv2.VideoCapture(str(self.path))
+            cap = _capture(self.path)
             try:
                 for i in range(max(wanted) + 1):
                     if i in wanted:
@@ -127,7 +137,7 @@ def video_info(path: str | os.PathLike) -> dict:
         ``{"frames": int, "fps": float, "width": int, "height": int}``.
     """
     reader = VideoReader(path)
-    cap = cv2.VideoCapture(str(reader.path))
+    cap = _capture(reader.path)
     n = 0
     while cap.grab():
         n += 1
