@@ -49,3 +49,15 @@ def test_make_holds_numpy_to_avx2():
 
     active = numpy_active_targets()
     assert not [t for t in active if "512" in t or t == "X86_V4"], active
+
+
+def test_makes_commands_keep_compiled_modules_in_the_venv(tmp_path):
+    """Where the machine sets PYTHONDONTWRITEBYTECODE, make's Python processes still write their
+    compiled modules once, into .venv/pycache and nowhere else, instead of compiling every module
+    again in every process."""
+    probe = tmp_path / "probe.mk"
+    probe.write_text("probe:\n\t@$(PY) -c 'import sys; print(sys.flags.dont_write_bytecode, sys.pycache_prefix)'\n")
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    out = subprocess.run(["make", "--no-print-directory", "-s", "-f", "Makefile", "-f", str(probe), "probe"],
+                         cwd=ROOT, env=env, capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["0", str(ROOT / ".venv" / "pycache")]
