@@ -224,16 +224,15 @@ def stage(name: str):
     machine's busy core-seconds (:func:`parallel.busy_seconds`) also count what is not a child."""
     t, c, b, load = time.perf_counter(), cpu_seconds(), busy_seconds(), os.getloadavg()[0]
     yield
-    busy = _busy_since(b)
-    print(f"[time] book {name}: {time.perf_counter() - t:.1f} s wall, {cpu_seconds() - c:.1f} s CPU ("
-          + (f"machine busy {busy:.1f} core-s; " if busy is not None else "")
-          + f"load average {load:.1f} before, {os.getloadavg()[0]:.1f} after)", flush=True)
-
-
-def _busy_since(before: float | None) -> float | None:
-    """The machine's busy core-seconds since ``before`` (:func:`parallel.busy_seconds`), if known."""
     now = busy_seconds()
-    return None if before is None or now is None else now - before
+    busy = f"machine busy {now - b:.1f} core-s; " if None not in (b, now) else ""
+    print(f"[time] book {name}: {time.perf_counter() - t:.1f} s wall, {cpu_seconds() - c:.1f} s CPU "
+          f"({busy}load average {load:.1f} before, {os.getloadavg()[0]:.1f} after)", flush=True)
+
+
+def _log_job(prefix: str):
+    """``on_done`` for :func:`parallel.run_jobs`: log each job's wall and CPU seconds."""
+    return lambda job, _, wall, cpu: log(f"{prefix}{job.name} ({wall:.1f} s wall, {cpu:.1f} s CPU)")
 
 
 class BuildError(RuntimeError):
@@ -439,51 +438,46 @@ def main(argv=None) -> int:
     try:
         if not data_dir.is_dir():
             raise BuildError(f"{data_dir}: no data folder; run `make data` first (or pass --data-dir)")
-        t0, c0, b0 = time.perf_counter(), cpu_seconds(), busy_seconds()
-        real_dir = Path(args.real_dir).resolve() if args.real_dir else None
-        clips = real_clips(real_dir, out)
-        book_params.update(cache_dir=str(out / "cache"), real_every=REAL_BUILD_EVERY,
-                           real_annotations={name: [v, every] for name, (v, _, every) in clips.items()})
-        with stage("stage"):
-            notebooks = stage_sources(src)
-            check_toc(notebooks)
-        with stage(f"track (every AAM and trajectory, {workers} workers)"):
-            started = time.time()
-            # imported once here: the jobs' forked processes inherit it instead of importing it each
-            import replicate.tracking_cache  # noqa: F401
+        with stage("total"):
+            real_dir = Path(args.real_dir).resolve() if args.real_dir else None
+            clips = real_clips(real_dir, out)
+            book_params.update(cache_dir=str(out / "cache"), real_every=REAL_BUILD_EVERY,
+                               real_annotations={name: [v, every] for name, (v, _, every) in clips.items()})
+            with stage("stage"):
+                notebooks = stage_sources(src)
+                check_toc(notebooks)
+            with stage(f"track (every AAM and trajectory, {workers} workers)"):
+                started = time.time()
+                # imported once here: the jobs' forked processes inherit it instead of importing it each
+                import replicate.tracking_cache  # noqa: F401
 
-            run_jobs(tracking_jobs(data_dir, clips, out / "cache"), workers,
-                     on_done=lambda job, _, wall, cpu: log(f"{job.name} ({wall:.1f} s wall, {cpu:.1f} s CPU)"))
-            from replicate.tracking_cache import prune
+                run_jobs(tracking_jobs(data_dir, clips, out / "cache"), workers, on_done=_log_job(""))
+                from replicate.tracking_cache import prune
 
-            for path in prune(out / "cache", started):
-                log(f"removed the unused cache entry {path.name}")
-        with stage(f"execute ({workers} workers)"):
-            runs = template_runs(src, data_dir, book_params) + real_runs(src, real_dir, clips, book_params)
-            book_params["tracked_videos"] = {params["name"]: {k: params[k] for k in TRACKED_KEYS} for _, params in runs}
-            run_jobs(notebook_jobs(src, notebooks, runs, book_params), workers,
-                     on_done=lambda job, _, wall, cpu: log(f"executed {job.name} ({wall:.1f} s wall, {cpu:.1f} s CPU)"))
-        if args.no_html:
-            return 0
-        with stage("html"):
-            for stale in (html_dir, out / "jupyter_execute", out / ".doctrees"):
-                shutil.rmtree(stale, ignore_errors=True)   # no images or pages left from older builds
-            # -q: no Sphinx status lines (the page-by-page progress, the extensions' configuration
-            # dumps such as "myst v3.0.1: MdParserConfig(...)"); its warnings and errors still print
-            cmd = [jupyter_book(), "build", str(src), "--path-output", str(out.parent), "--builder", "html",
-                   "--all", "-W", "--keep-going", "-q"]
-            log(" ".join(cmd))
-            if subprocess.run(cmd, cwd=ROOT).returncode != 0:
-                raise BuildError("jupyter-book build failed (warnings count as errors); the messages above "
-                                 "name the page and line. Executed notebooks are in " + str(src))
-            if not (html_dir / "index.html").is_file():
-                raise BuildError(f"jupyter-book reported success but wrote no {html_dir / 'index.html'}")
-        with stage("check"):
-            log(f"{check_media(html_dir)} video links resolve")
-            log(check_pages(html_dir))
-        busy = _busy_since(b0)
-        print(f"[time] book total: {time.perf_counter() - t0:.1f} s wall, {cpu_seconds() - c0:.1f} s CPU"
-              + (f" (machine busy {busy:.1f} core-s)" if busy is not None else ""), flush=True)
+                for path in prune(out / "cache", started):
+                    log(f"removed the unused cache entry {path.name}")
+            with stage(f"execute ({workers} workers)"):
+                runs = template_runs(src, data_dir, book_params) + real_runs(src, real_dir, clips, book_params)
+                book_params["tracked_videos"] = {params["name"]: {k: params[k] for k in TRACKED_KEYS} for _, params in runs}
+                run_jobs(notebook_jobs(src, notebooks, runs, book_params), workers, on_done=_log_job("executed "))
+            if args.no_html:
+                return 0
+            with stage("html"):
+                for stale in (html_dir, out / "jupyter_execute", out / ".doctrees"):
+                    shutil.rmtree(stale, ignore_errors=True)   # no images or pages left from older builds
+                # -q: no Sphinx status lines (the page-by-page progress, the extensions' configuration
+                # dumps such as "myst v3.0.1: MdParserConfig(...)"); its warnings and errors still print
+                cmd = [jupyter_book(), "build", str(src), "--path-output", str(out.parent), "--builder", "html",
+                       "--all", "-W", "--keep-going", "-q"]
+                log(" ".join(cmd))
+                if subprocess.run(cmd, cwd=ROOT).returncode != 0:
+                    raise BuildError("jupyter-book build failed (warnings count as errors); the messages above "
+                                     "name the page and line. Executed notebooks are in " + str(src))
+                if not (html_dir / "index.html").is_file():
+                    raise BuildError(f"jupyter-book reported success but wrote no {html_dir / 'index.html'}")
+            with stage("check"):
+                log(f"{check_media(html_dir)} video links resolve")
+                log(check_pages(html_dir))
         log(f"open {html_dir / 'index.html'}")
     except BuildError as e:
         print(f"[book] error: {e}", file=sys.stderr, flush=True)
