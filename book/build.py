@@ -105,15 +105,30 @@ def retitle(notebook: Path, title: str) -> None:
     nbformat.write(nb, notebook)
 
 
+#: The file of a real clip's marks folder holding the key of what made them (:func:`annotate_real`).
+MARKS_KEY = ".marks-key"
+
+
 def annotate_real(video: str, folder: str, every: int | None = None) -> str:
     """dlib's landmarks on :data:`REAL_ANNOTATED` frames of a real clip, or on every
-    ``every``-th, kept between builds."""
-    from replicate.annotate import annotate_video
-    from replicate.outputs import MARKER
+    ``every``-th, kept between builds while the clip, the frames asked for, the annotator's code
+    and dlib's version stay the same (their hash is kept in the folder's :data:`MARKS_KEY`)."""
+    import hashlib
+    import json
 
-    if not (Path(folder) / MARKER).is_file():
+    import dlib
+
+    import replicate.annotate
+    from replicate.io import write_text_atomic
+    from replicate.tracking_cache import file_digest
+
+    key = hashlib.sha256(json.dumps([file_digest(video), REAL_ANNOTATED, every, dlib.__version__,
+                                     file_digest(replicate.annotate.__file__)]).encode()).hexdigest()
+    marks_key = Path(folder) / MARKS_KEY
+    if not (marks_key.is_file() and marks_key.read_text() == key):
         t = time.perf_counter()
-        annotate_video(video, folder, count=REAL_ANNOTATED, every=every, progress=False)
+        replicate.annotate.annotate_video(video, folder, count=REAL_ANNOTATED, every=every, progress=False)
+        write_text_atomic(marks_key, key)
         log(f"dlib annotated {Path(video).name} into {folder} ({time.perf_counter() - t:.1f} s)")
     return folder
 

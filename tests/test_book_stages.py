@@ -49,3 +49,34 @@ def test_notebook_order(tmp_path):
     assert after["sweep.ipynb"] == set() and after["appearance_model.ipynb"] == set()
     for reader in ("table1.ipynb", "real_footage.ipynb", "interpretations.ipynb"):
         assert after[reader] == set(runs) and names.index(reader) > max(map(names.index, runs))
+
+
+def test_real_clips_marks_are_kept_until_what_made_them_changes(tmp_path, monkeypatch):
+    """The build's dlib marks are redone when the clip, the frames asked for or the annotator's
+    code changes, and only then."""
+    pytest.importorskip("dlib")
+    import replicate.annotate
+
+    calls = []
+
+    def fake_annotate(video, folder, count, every, progress):
+        calls.append(every)
+        Path(folder).mkdir(parents=True, exist_ok=True)
+
+    monkeypatch.setattr(replicate.annotate, "annotate_video", fake_annotate)
+    monkeypatch.setattr(build, "log", lambda text: None)
+    video = tmp_path / "clip.mp4"
+    video.write_bytes(b"first take")
+    folder = str(tmp_path / "marks")
+    for _ in range(2):
+        assert build.annotate_real(str(video), folder) == folder
+    assert calls == [None]
+    build.annotate_real(str(video), folder, every=5)          # other frames
+    build.annotate_real(str(video), folder, every=5)
+    video.write_bytes(b"second take")                        # another clip
+    build.annotate_real(str(video), folder, every=5)
+    code = tmp_path / "annotate.py"                            # the annotator's code changed
+    code.write_text(Path(replicate.annotate.__file__).read_text() + "\n# changed\n")
+    monkeypatch.setattr(replicate.annotate, "__file__", str(code))
+    build.annotate_real(str(video), folder, every=5)
+    assert calls == [None, 5, 5, 5]
