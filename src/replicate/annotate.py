@@ -19,29 +19,19 @@ class DlibAnnotator:
 
     Parameters
     ----------
-    upsample : sequence of int
-        How many times dlib's detector upsamples the frame, tried in turn until a face is found.
-        Without upsampling it finds faces of about 80 pixels and more, in a quarter of the time
-        that one upsampling takes (which finds them down to about 40 pixels). On the real clips
-        (faces of 90 to 110 pixels in 400x300 frames) both find every face, their landmarks
-        differ by about 1% of the inter-ocular distance, and those found without upsampling
-        jitter no more from frame to frame.
+    upsample : int
+        Times dlib's detector upsamples the frame (1 finds faces down to about 40 pixels).
 
     Raises
     ------
     ImportError
         If dlib or its model is not installed, saying how to install them.
-    InputError
-        If ``upsample`` is empty or has a negative count.
     """
 
-    def __init__(self, upsample=(0, 1)):
+    def __init__(self, upsample: int = 1):
         import importlib.util
         from pathlib import Path
 
-        self.upsample = tuple(int(u) for u in np.atleast_1d(upsample))
-        if not self.upsample or min(self.upsample) < 0:
-            raise InputError(f"upsample={upsample!r}: give one or more upsampling counts, each 0 or more")
         # the models package's own __init__ needs pkg_resources, gone from current setuptools:
         # find its data file without importing it
         spec = importlib.util.find_spec("face_recognition_models")
@@ -56,13 +46,15 @@ class DlibAnnotator:
         model = Path(spec.submodule_search_locations[0]) / "models" / "shape_predictor_68_face_landmarks.dat"
         self._detector = dlib.get_frontal_face_detector()
         self._predictor = dlib.shape_predictor(str(model))
+        self._rect = dlib.rectangle
+        self.upsample = upsample
 
     def __call__(self, frame: np.ndarray) -> np.ndarray | None:
         """Landmarks ``(68, 2)`` of the largest face of a BGR or grey frame, or None if there is none."""
         import cv2
 
         rgb = cv2.cvtColor(frame, cv2.COLOR_BGR2RGB) if frame.ndim == 3 else frame
-        faces = next((f for f in (self._detector(rgb, u) for u in self.upsample) if f), None)
+        faces = self._detector(rgb, self.upsample)
         if not faces:
             return None
         face = max(faces, key=lambda r: r.width() * r.height())
