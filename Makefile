@@ -84,15 +84,22 @@ all: book
 # (PIP_CONFIG_FILE=/dev/null): a machine's pip.conf may name indexes that do not exist, and pip
 # warns about each for every package. uv then installs the pins from PyPI, reading no uv.toml
 # (UV_NO_CONFIG=1) and no pip configuration, so the set-up depends on no machine's settings.
+# The pins are installed from uv's cache when it holds them all (--offline), and from PyPI when
+# it does not: every pin is exact and a release's files never change, so both give the same
+# packages. Online, uv revalidates every cached file with PyPI, and for face-recognition-models
+# (a 100 MB source distribution) that gave a new download and build every time: 13.7 s of the
+# 17.6 s of a set-up with a warm cache, and another 100 MB in uv's cache each time.
 UV_PIN := $(shell grep -E '^uv==' requirements.txt)
 UV     := UV_NO_CONFIG=1 $(VENV)/bin/uv pip install --python $(PY) --quiet
+PINS   := -r requirements.txt -r requirements-dlib.txt
 
 venv: $(STAMP)
 
 $(STAMP): requirements.txt requirements-dlib.txt pyproject.toml
 	@test -x $(PY) || { echo "[venv] creating $(VENV) with $$(command -v $(PYTHON))"; $(PYTHON) -m venv $(VENV); }
 	@$(call timed,venv uv,PIP_CONFIG_FILE=/dev/null $(PY) -m pip install --quiet --disable-pip-version-check $(UV_PIN))
-	@$(call timed,venv packages,$(UV) -r requirements.txt -r requirements-dlib.txt && \
+	@$(call timed,venv packages,{ $(UV) --offline $(PINS) 2>/dev/null || \
+		{ echo "[venv] some pins are not in uv's cache: installing from PyPI"; $(UV) $(PINS); }; } && \
 		$(UV) --no-deps --no-build-isolation -e .)
 	@touch $@
 

@@ -61,3 +61,27 @@ def test_makes_commands_keep_compiled_modules_in_the_venv(tmp_path):
     out = subprocess.run(["make", "--no-print-directory", "-s", "-f", "Makefile", "-f", str(probe), "probe"],
                          cwd=ROOT, env=env, capture_output=True, text=True, check=True).stdout.split()
     assert out == ["0", str(ROOT / ".venv" / "pycache")]
+
+
+@pytest.mark.parametrize("cached", [True, False])
+def test_make_installs_the_pins_from_uvs_cache_first_and_from_pypi_when_it_lacks_them(tmp_path, cached):
+    """The venv's set-up asks uv for the pins offline first (a warm cache: no revalidation, no
+    rebuild of a source distribution) and online, with the same pins, only when that fails."""
+    venv = tmp_path / "venv"
+    (venv / "bin").mkdir(parents=True)
+    log = tmp_path / "uv.log"
+    (venv / "bin" / "python").write_text("#!/bin/sh\nexit 0\n")          # stands in for pip
+    (venv / "bin" / "uv").write_text(f'#!/bin/sh\necho "$*" >> {log}\n'
+                                     f'case "$*" in *--offline*) exit {0 if cached else 1};; esac\n')
+    for f in ("python", "uv"):
+        (venv / "bin" / f).chmod(0o755)
+    r = subprocess.run(["make", "--no-print-directory", "-s", f"VENV={venv}", str(venv / ".stamp")],
+                       cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    calls = log.read_text().splitlines()
+    pins = "-r requirements.txt -r requirements-dlib.txt"
+    assert calls[0].endswith(f"--offline {pins}")
+    assert calls[1:-1] == ([] if cached else [calls[0].replace("--offline ", "")])
+    assert calls[-1].endswith("--no-deps --no-build-isolation -e .")
+    assert ("not in uv's cache" in r.stdout) is not cached
+    assert (venv / ".stamp").is_file()
