@@ -460,3 +460,19 @@ def test_held_out_without_a_second_take_splits_the_video(source):
     assert len(results["scores"]["training"]["ours"]["speed"]["mu_seeds"]) == 2
     json_safe = __import__("json").dumps(results)
     assert "NaN" not in json_safe
+
+
+def test_a_given_segmentation_cuts_more_dimensions_where_it_cut_the_first(model, source):
+    """A model of the trajectory with more dimensions (appearance and pose) fitted with the first
+    model's nodes has its pieces and, its pieces' first dimensions being the same, its groups;
+    a segmentation of other frames is refused."""
+    Y = source[0]
+    extra = np.c_[Y, np.sin(np.arange(len(Y)) / 7.0)[:, None] * np.ones((1, 2))]
+    both = BehaviourModel(n_groups=5).fit(extra, FPS, segmentation=model.segmentation_)
+    assert both.segmentation_ is model.segmentation_
+    np.testing.assert_array_equal(both.pieces_, model.pieces_)
+    assert both.d_ == Y.shape[1] + 2
+    X, _ = both.sample(400, rng=0)
+    assert X.shape == (400, Y.shape[1] + 2) and np.isfinite(X).all()
+    with pytest.raises(ValueError, match="segmentation is of 3000 frames and Y of 2999"):
+        BehaviourModel(n_groups=5).fit(extra[:-1], FPS, segmentation=model.segmentation_)

@@ -92,11 +92,14 @@ def test_rendered_videos_have_the_videos_size_and_rate_and_its_scene(tracked_cli
     assert np.abs(frame[~outside].astype(float) - plate[~outside]).mean() > 5.0   # a face is drawn there
 
 
-def test_with_the_pose_option_the_face_moves(tracked_clip, tmp_path):
+@pytest.mark.parametrize("own_nodes", [True, False])
+def test_with_the_pose_option_the_face_moves(tracked_clip, tmp_path, own_nodes):
+    """Whether appearance and pose are cut at nodes of their own or at the appearance's."""
     from replicate import pipeline
 
     out, fitter, tracked, fps = tracked_clip
-    moving = pipeline.generate_with_pose(tracked.c, tracked.T, fps, 100, seed=0)
+    nodes = None if own_nodes else pipeline.fit_models(tracked.c, fps)["behaviour"].segmentation_
+    moving = pipeline.generate_with_pose(tracked.c, tracked.T, fps, 100, seed=0, segmentation=nodes)
     c, poses = moving["ours"]
     assert c.shape == (100, tracked.c.shape[1]) and poses.shape == (100, 2, 3)
     centres = np.array([fitter.model.shape(ci, p).mean(axis=0) for ci, p in zip(c, poses)])

@@ -143,7 +143,7 @@ def cmd_run(args) -> None:
         n_render = min(len(Y), max(1, round(args.seconds * fps)))
         if args.pose:
             moving = pipeline.generate_with_pose(Y, tracked.T, fps, n_render, args.seed, junction=args.junction,
-                                                 n_groups=args.groups)
+                                                 segmentation=models["behaviour"].segmentation_, n_groups=args.groups)
             shown = {m: moving[m] for m in pipeline.RENDERED if m in moving}
         else:
             shown = {m: (gen[m][:n_render], None) for m in pipeline.RENDERED}

@@ -228,7 +228,8 @@ def require_frames(Y: np.ndarray, n_groups: int | None = None, what: str = "the 
                          f"2d + 3 = {2 * d + 3} for the AR(2) fit): use a longer video or fewer groups")
 
 
-def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, **behaviour_params) -> dict:
+def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, segmentation=None,
+               **behaviour_params) -> dict:
     """Our behaviour model and every baseline of :data:`BASELINES`, fitted to ``Y``.
 
     Parameters
@@ -238,6 +239,8 @@ def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, **beh
     require_stable_ar2 : bool
         Refuse a trajectory whose baseline fit is unstable (the AR(2)'s simulation would
         diverge); with False, such a fit is left out of the result instead.
+    segmentation : Segmentation, optional
+        Passed to :meth:`BehaviourModel.fit` (nodes found before on the same frames).
     **behaviour_params
         Passed to :class:`BehaviourModel` (``n_groups``, ``n_neighbours``, ``every``, ...).
 
@@ -254,7 +257,7 @@ def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, **beh
     if unstable and require_stable_ar2:
         raise InputError(f"the fit {unstable[0]!r} is unstable: its simulation would diverge; "
                          "use a longer or smoother trajectory")
-    models = {"behaviour": BehaviourModel(**behaviour_params).fit(Y, fps)}
+    models = {"behaviour": BehaviourModel(**behaviour_params).fit(Y, fps, segmentation=segmentation)}
     return {**models, **{name: g for name, g in baselines.items() if g.is_stable()}}
 
 
@@ -384,7 +387,7 @@ def render_in_scene(fitter: AAMFitter, reader: VideoReader, tracked: TrackResult
 
 
 def generate_with_pose(Y: np.ndarray, T: np.ndarray, fps: float, n_frames: int, seed: int,
-                       junction: str = "smooth", **behaviour_params) -> dict:
+                       junction: str = "smooth", segmentation=None, **behaviour_params) -> dict:
     """Generate the head's motion with its appearance: every generator fitted to ``Y`` with the
     pose as four more dimensions (:class:`replicate.scene.PoseCoordinates`).
 
@@ -398,6 +401,11 @@ def generate_with_pose(Y: np.ndarray, T: np.ndarray, fps: float, n_frames: int, 
     fps : float
     n_frames, seed, junction :
         As in :func:`generate`.
+    segmentation : Segmentation, optional
+        The appearance model's nodes (its ``segmentation_``): the pieces of appearance and pose
+        are then cut where those of the appearance are, and mean shift is not run again
+        (on the 20000-frame dialog it is 13 of the 18 s of this fit). By default the nodes are
+        found on the appearance and pose together.
     **behaviour_params
         As in :func:`fit_models`.
 
@@ -411,7 +419,7 @@ def generate_with_pose(Y: np.ndarray, T: np.ndarray, fps: float, n_frames: int, 
 
     pose = PoseCoordinates().fit(T, Y)
     YP = np.c_[Y, pose.transform(T)]
-    models = fit_models(YP, fps, require_stable_ar2=False, **behaviour_params)
+    models = fit_models(YP, fps, require_stable_ar2=False, segmentation=segmentation, **behaviour_params)
     gen = generate(models, n_frames, seed, junction=junction)
     d = Y.shape[1]
     return {m: (gen[m][:, :d], pose.inverse_transform(gen[m][:, d:])) for m in MODELS if m in gen}

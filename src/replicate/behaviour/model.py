@@ -287,7 +287,7 @@ class BehaviourModel(RequiresFit):
             "group_density", "timing_floor", "max_depth", "p_min", "epsilon", "divergence", "gamma_min",
             "residual_process", "junction")}
 
-    def fit(self, Y, fps: float, lengths=None) -> "BehaviourModel":
+    def fit(self, Y, fps: float, lengths=None, segmentation: Segmentation | None = None) -> "BehaviourModel":
         """Learn the model from a trajectory.
 
         Parameters
@@ -299,6 +299,11 @@ class BehaviourModel(RequiresFit):
             Frames per second.
         lengths : (n_sequences,) int ndarray, optional
             Frames in each sequence; no piece and no VLMM context crosses a boundary.
+        segmentation : Segmentation, optional
+            Nodes already found on these frames, used instead of mean shift on ``Y`` (which
+            ``n_neighbours`` and ``every`` then do not enter): another model's
+            ``segmentation_``, such as that of the appearance alone for a model of appearance
+            and head pose (:func:`replicate.pipeline.generate_with_pose`).
 
         Returns
         -------
@@ -324,7 +329,13 @@ class BehaviourModel(RequiresFit):
         if len(Y) < K + 1:
             raise InputError(f"Y has {len(Y)} frames; at least n_groups + 1 = {K + 1} are needed "
                              "(one more node than pieces); pass a longer trajectory or lower n_groups")
-        seg = segment(Y, self.n_neighbours, self.every)
+        if segmentation is None:
+            seg = segment(Y, self.n_neighbours, self.every)
+        elif np.shape(segmentation.basin) == (len(Y),):
+            seg = segmentation
+        else:
+            raise InputError(f"segmentation is of {len(segmentation.basin)} frames and Y of {len(Y)}: "
+                             "pass the segmentation of the same frames")
         seq = np.repeat(np.arange(len(lengths)), lengths)
         pieces = seg.pieces()
         pieces = pieces[seq[pieces[:, 0]] == seq[pieces[:, 1]]]
