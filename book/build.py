@@ -116,13 +116,16 @@ def annotate_real(video: str, folder: str, every: int | None = None) -> str:
     import hashlib
     import json
 
-    import dlib
-
     import replicate.annotate
     from replicate.io import write_text_atomic
     from replicate.tracking_cache import file_digest
 
-    key = hashlib.sha256(json.dumps([file_digest(video), REAL_ANNOTATED, every, dlib.__version__,
+    try:
+        import dlib
+        dlib_version = dlib.__version__
+    except ImportError:                  # annotate_video then says how to install it
+        dlib_version = None
+    key = hashlib.sha256(json.dumps([file_digest(video), REAL_ANNOTATED, every, dlib_version,
                                      file_digest(replicate.annotate.__file__)]).encode()).hexdigest()
     marks_key = Path(folder) / MARKS_KEY
     if not (marks_key.is_file() and marks_key.read_text() == key):

@@ -403,8 +403,8 @@ def generate_with_pose(Y: np.ndarray, T: np.ndarray, fps: float, n_frames: int, 
         As in :func:`generate`.
     segmentation : Segmentation, optional
         The appearance model's nodes (its ``segmentation_``): the pieces of appearance and pose
-        are then cut where those of the appearance are, and mean shift is not run again
-        (on the 20000-frame dialog it is 13 of the 18 s of this fit). By default the nodes are
+        are then cut where those of the appearance are, and mean shift is not run again (on the
+        20000-frame dialog this fit took 2.6 s of CPU instead of 11.3). By default the nodes are
         found on the appearance and pose together.
     **behaviour_params
         As in :func:`fit_models`.
