@@ -54,7 +54,6 @@ def test_notebook_order(tmp_path):
 def test_real_clips_marks_are_kept_until_what_made_them_changes(tmp_path, monkeypatch):
     """The build's dlib marks are redone when the clip, the frames asked for or the annotator's
     code changes, and only then."""
-    pytest.importorskip("dlib")
     import replicate.annotate
 
     calls = []
