@@ -4,8 +4,7 @@
 #   make test    venv + pytest (all tests)
 #   make bench   venv + every bench/*.py
 #   make data    render the synthetic videos into data/synth/{no,expressions,dialog}[-take2]
-#   make expected  regenerate tests/expected/table1-<this machine's kind>.json (the values CI checks)
-#   make fingerprint  digests of each stage of the dialog row of Table 1 (COMPARE=another machine's record)
+#   make expected  record tests/expected/table1.json (the table CI checks, in standard errors)
 #   make clean   remove _build/        make distclean   also remove data/ and .venv/
 #
 # Overridable: SEED (1), SEED2 (2, the second take), SIZE (320x240), FRAMES (empty: the generator's default length),
@@ -26,18 +25,6 @@ DATA_DIR  := data/synth
 PYTEST_ARGS ?=
 TEST_WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
 
-# One instruction set for the numerics on every x86 machine with AVX2: OpenBLAS's Haswell kernels
-# and numpy without its AVX-512 loops (numpy 2.4 names them X86_V4, AVX512_ICL and AVX512_SPR; the
-# older names are kept for older numpy). The tracker amplifies last-bit differences: V1's trajectory
-# moved by up to 5.5 (of a range of 30) when numpy, OpenBLAS and OpenCV were held to SSE on an AVX2
-# machine, and a table recorded on one CPU failed on another (V1's jitter 1.38
-# against 1.19). An AVX2 machine computes the same with and without these pins. (x264 is held to
-# AVX2 by replicate.video itself; OpenCV's AVX-512 code changed nothing here.)
-ifneq ($(shell grep -m1 -ow avx2 /proc/cpuinfo 2>/dev/null),)
-export OPENBLAS_CORETYPE := Haswell
-export NPY_DISABLE_CPU_FEATURES := X86_V4 AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR
-endif
-
 # Prints "[time] LABEL: N.N s wall, N.N s CPU (machine busy B core-s; load average L before, L after)"
 # after running the rest of the line, as book/build.py does for its stages: on a shared machine the
 # CPU seconds (of the command and its children: bash's `times`) are the work, the wall seconds
@@ -56,13 +43,13 @@ timed = t0=$$(date +%s%N); l0=$(load_average); b0=$(busy_ticks); $(2); rc=$$?; \
 	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s wall, $$cpu s CPU (machine busy \
 	$$((db / 10)).$$((db % 10)) core-s; load average $$l0 before, $(load_average) after)"; exit $$rc
 
-.PHONY: all venv data book book-stages test bench expected fingerprint clean distclean
+.PHONY: all venv data book book-stages test bench expected clean distclean
 
 # One BLAS thread a process. The build runs as many processes as there are cores (the renders'
 # workers, book/parallel.py's jobs, the notebooks' kernels), and OpenBLAS's own threads, one per
 # core in each, only contend with them: validating the dialog's AAM capacity took 48 CPU s with
 # two threads a process and 21 s with one. A sum's split over threads also sets its last bits, so
-# with one thread book, test, expected and bench agree on every machine whatever its core count.
+# with one thread book, test, expected and bench agree on a machine whatever its core count.
 export OPENBLAS_NUM_THREADS ?= 1
 # One OpenCV thread a process, for the same reason: OpenCV's pool threads wait for work spinning,
 # so with every core already running a process of the build they only burn CPU. Rendering the
@@ -139,13 +126,9 @@ book-stages: venv data
 test: venv
 	@$(call timed,test,$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS))
 
-# regenerate this machine's kind's tests/expected/table1-<kind>.json (explain the change in its commit)
+# record tests/expected/table1.json: the reference run and its perturbation ensemble (explain the change in its commit)
 expected: venv
 	@$(call timed,expected,$(PY) tests/table_run.py)
-
-# digests of each stage of Table 1's dialog row, to find where two machines' values part
-fingerprint: venv
-	@$(call timed,fingerprint,$(PY) tests/fingerprint.py $(if $(COMPARE),--compare $(COMPARE)))
 
 bench: venv
 	@shopt -s nullglob; scripts=(bench/*.py); \

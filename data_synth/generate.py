@@ -30,7 +30,7 @@ import replicate
 from replicate.io import write_text_atomic
 from replicate.landmarks import write_pts
 from replicate.processes import start_method
-from replicate.video import VideoWriter, _x264_asm, concat_videos
+from replicate.video import VideoWriter, concat_videos
 
 from . import __version__
 from .behaviour import SCENARIOS, controls_from_timeline, make_timeline
@@ -47,14 +47,13 @@ _REPLICATE_SOURCES = ("mesh.py", "video.py")
 
 def generator_hash() -> str:
     """SHA-256 (first 16 hex digits) of what decides the videos' bytes: the generator's source
-    files, the modules of ``replicate`` it rasterises and encodes with, and the encoder's options
-    on this machine. Changes when any of them does."""
+    files and the modules of ``replicate`` it rasterises and encodes with. Changes when any of
+    them does."""
     h = hashlib.sha256()
     package = Path(replicate.__file__).parent
     for f in sorted(Path(__file__).parent.glob("*.py")) + [package / m for m in _REPLICATE_SOURCES]:
         h.update(f.name.encode())
         h.update(f.read_bytes())
-    h.update(" ".join(_x264_asm()).encode())
     return h.hexdigest()[:16]
 
 

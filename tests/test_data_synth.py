@@ -293,7 +293,7 @@ def test_up_to_date_folder_is_left_alone(rendered):
 
 def test_a_changed_encoder_or_rasteriser_renders_again(tmp_path, monkeypatch):
     """The folder's generator hash covers what decides the video's bytes beyond data_synth: the
-    encoder's options on this machine and the modules of replicate it rasterises and encodes with."""
+    modules of replicate it rasterises and encodes with."""
     import data_synth.generate as generate
 
     out = tmp_path / "no"
@@ -302,9 +302,8 @@ def test_a_changed_encoder_or_rasteriser_renders_again(tmp_path, monkeypatch):
     with monkeypatch.context() as m:
         m.setattr(generate, "_REPLICATE_SOURCES", ("mesh.py",))
         without_the_writer = generate.generator_hash()
-    monkeypatch.setattr(generate, "_x264_asm", lambda: ["-x264-params", "asm=SSE2"])
-    assert len({json.loads((out / "meta.json").read_text())["generator_hash"], without_the_writer,
-                generate.generator_hash()}) == 3
+    assert json.loads((out / "meta.json").read_text())["generator_hash"] != without_the_writer
+    monkeypatch.setattr(generate, "generator_hash", lambda: without_the_writer)
     assert render_sequence("no", out, seed=3, n_frames=10, progress=False, workers=1)
     assert (out / "video.mp4").stat().st_mtime_ns != stamp
 

@@ -63,18 +63,3 @@ def test_piece_weighted_spread_when_the_long_piece_carries_the_excursion():
     assert piece_weighted_spread(Y, pieces) == pytest.approx([0.8])
     even = np.array([[0, 4], [4, 8], [8, 12], [12, 16]])
     assert piece_weighted_spread(np.r_[np.tile([1.0, -1.0], 8), 0.0][:, None], even) == pytest.approx([1.0])
-
-
-def test_targets_met_reads_the_claims_spread_and_position_with_closed_ranges():
-    from replicate.evaluation import targets_met
-
-    held = lambda ours, plain: {"heldout": {"ours": {"position": {"mean": ours}},
-                                            "ours_no_residuals": {"position": {"mean": plain}}}}
-    results = {"claims": {"jitter_ours": 0.7, "jump_ratio_ours": 1.3}, "dispersion": {"ours": [0.85, 1.0, 1.15]},
-               "scores": held(0.8, 0.8)}
-    assert targets_met(results) == {"jitter": True, "junction": True, "spread": True, "position": True}
-    results = {"claims": {"jitter_ours": 0.69, "jump_ratio_ours": 1.31}, "dispersion": {"ours": [0.84, 1.0]},
-               "scores": held(0.79, 0.8)}
-    assert targets_met(results) == {"jitter": False, "junction": False, "spread": False, "position": False}
-    assert not targets_met({"claims": {"jitter_ours": 1.31, "jump_ratio_ours": 1.0},
-                            "dispersion": {"ours": [1.16]}, "scores": held(0.8, 0.7)})["jitter"]

@@ -41,16 +41,6 @@ def test_report_runs_from_an_installed_wheel(tmp_path):
     assert "Held out" in (tmp_path / "report" / "html" / "report.html").read_text()
 
 
-@pytest.mark.skipif("NPY_DISABLE_CPU_FEATURES" not in os.environ, reason="make holds numpy's loops to AVX2 (Makefile)")
-def test_make_holds_numpy_to_avx2():
-    """Under make's variables numpy runs no AVX-512 loop, whatever the CPU: its AVX-512 loops give
-    other last bits, which the tracker amplifies (numpy 2.4 calls them X86_V4, AVX512_ICL, AVX512_SPR)."""
-    from table_run import numpy_active_targets
-
-    active = numpy_active_targets()
-    assert not [t for t in active if "512" in t or t == "X86_V4"], active
-
-
 def test_makes_commands_keep_compiled_modules_in_the_venv(tmp_path):
     """Where the machine sets PYTHONDONTWRITEBYTECODE, make's Python processes still write their
     compiled modules once, into .venv/pycache and nowhere else, instead of compiling every module

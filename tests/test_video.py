@@ -1,12 +1,10 @@
 """Tests of video reading, writing and joining."""
 
-import platform
-
 import numpy as np
 import pytest
 
 from replicate.errors import InputError
-from replicate.video import (VideoReader, VideoWriter, concat_videos, cpu_flags, cpu_info, frames_every, frames_every_indices,
+from replicate.video import (VideoReader, VideoWriter, concat_videos, frames_every, frames_every_indices,
                              video_info, write_video)
 
 
@@ -89,42 +87,6 @@ def test_frames_every_indices_edges():
     assert frames_every_indices(10, 30, 0.1).tolist() == [0, 3, 6, 9]
     with pytest.raises(ValueError):
         frames_every_indices(10, 0, 1.0)
-
-
-@pytest.mark.skipif(not cpu_info() or platform.machine() != "x86_64",
-                    reason="the fields of Linux's /proc/cpuinfo on x86-64")
-def test_cpu_info_is_the_first_processors_fields():
-    info = cpu_info()
-    assert info["processor"] == "0" and info["vendor_id"] and info["model name"]
-    assert cpu_flags() == frozenset(info["flags"].split()) and "sse2" in cpu_flags()
-
-
-@pytest.mark.skipif("avx2" not in cpu_flags(), reason="x264's assembly is held to AVX2 only where the CPU has it")
-def test_the_bitstream_is_that_of_x264_held_to_avx2(tmp_path):
-    """The same frames encode to the same bytes on an AVX2 and an AVX-512 machine: the writer's
-    output is x264's with its assembly held to AVX2 (x264's AVX-512 routines encode V1 to other
-    bytes)."""
-    import imageio_ffmpeg
-
-    from data_synth.generate import simulate
-    from data_synth.render import Renderer
-
-    _, controls, pose = simulate("no", seed=1)            # all of V1: 60 frames encode alike either way
-    renderer = Renderer((320, 240), noise_seed=1)
-    shown = [renderer.render(c, p, i)[0] for i, (c, p) in enumerate(zip(controls, pose))]
-    with VideoWriter(tmp_path / "ours.mp4", 25, (320, 240)) as out:
-        for f in shown:
-            out.write(f)
-    gen = imageio_ffmpeg.write_frames(str(tmp_path / "avx2.mp4"), (320, 240), fps=25, codec="libx264",
-                                      pix_fmt_in="bgr24", pix_fmt_out="yuv420p", macro_block_size=1, quality=None,
-                                      output_params=["-crf", "18", "-preset", "veryfast", "-movflags", "+faststart",
-                                                     "-threads", "1", "-x264-params", "asm=AVX2"],
-                                      ffmpeg_log_level="error")
-    gen.send(None)
-    for f in shown:
-        gen.send(np.ascontiguousarray(f))
-    gen.close()
-    assert (tmp_path / "ours.mp4").read_bytes() == (tmp_path / "avx2.mp4").read_bytes()
 
 
 def test_one_decoding_thread_gives_the_frames_of_ffmpegs_default(tmp_path):

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["video_html", "publish_video", "markdown_table"]
+__all__ = ["video_html", "publish_video", "markdown_table", "findings_table", "VERDICT_MARKS"]
 
 
 def video_html(src: str, width: int | None = None, caption: str | None = None):
@@ -111,3 +111,34 @@ def markdown_table(rows, header) -> str:
             raise InputError(f"markdown_table: row {k} has {len(row)} cells for {len(header)} columns")
         out.append(line(row))
     return "\n".join(out)
+
+
+#: How a verdict reads in a table.
+VERDICT_MARKS = {"holds": "✔ holds", "fails": "✘ fails", "inconclusive": "? inconclusive"}
+
+
+def findings_table(results: dict[str, dict]) -> str:
+    """A Markdown table of every claim's verdict (rows) on each video (columns).
+
+    Parameters
+    ----------
+    results : dict
+        Column title to a ``results.json`` dict (:func:`replicate.evaluation.evaluate`).
+
+    Returns
+    -------
+    str
+        Each cell the verdict and its margin ± standard error (:class:`replicate.findings.Finding`),
+        with the part that decided a many-part claim; "–" where a video's results allow no verdict.
+    """
+    from .findings import CLAIMS, findings
+
+    found = {title: findings(r) for title, r in results.items()}
+    rows = []
+    for key, text in CLAIMS.items():
+        cells = []
+        for f in (found[title].get(key) for title in results):
+            cells.append("–" if f is None else f"{VERDICT_MARKS[f.verdict]}: {f.margin:+.3f} ± {f.se:.3f}"
+                         + (f" ({f.detail})" if f.detail else ""))
+        rows.append([text] + cells)
+    return markdown_table(rows, ["claim"] + list(results))

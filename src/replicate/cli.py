@@ -372,7 +372,7 @@ def _parser() -> argparse.ArgumentParser:
         groups(s)
         s.add_argument("--seed", type=_at_least(0), default=0, help="the first generation seed (>= 0; 0)")
         s.add_argument("--seeds", type=_at_least(1), default=None,
-                       help="generated trajectories per model (default: 5-20, enough for 6000 generated frames)")
+                       help="generated trajectories per model (default: 10-50, enough for 20000 generated frames)")
         junction(s)
         s.add_argument("--seconds", type=_duration, default=60.0, help="length of the rendered videos (60)")
         s.add_argument("--pose", action="store_true",

@@ -24,13 +24,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import measures
+from . import findings, measures
 from .compare import Overlap
 from .errors import InputError
 from .pipeline import MODELS, fit_models, generate, score, significance
 
 __all__ = ["evaluate", "fit", "run_seed", "assemble", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
-           "TARGETS", "targets_met", "KINDS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES"]
+           "KINDS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES", "SEED_RANGE"]
 
 #: Share of the frames the models are trained on, for held-out scores without a second take.
 TRAIN_SHARE = 0.6
@@ -40,39 +40,26 @@ RARE = 0.05
 #: Modes of the generated trajectories whose spread is compared with the training's (``dispersion``).
 DISPERSION_MODES = 6
 #: Generated frames per generator that the default number of seeds reaches (:func:`default_n_seeds`).
-MIN_GENERATED_FRAMES = 6000
-
-
-#: Issue 10's targets for our generated trajectories: acceleration power above 5 Hz against the
-#: training's (``jitter``), the junction/within step ratio (``junction``), and the spread of each
-#: of the first :data:`DISPERSION_MODES` modes against the training's (``spread``); closed ranges.
-TARGETS = {"jitter": (0.7, 1.3), "junction": (0.0, 1.3), "spread": (0.85, 1.15)}
-
-
-def targets_met(results: dict) -> dict[str, bool]:
-    """Which of issue 10's targets our model meets in a ``results.json`` dict (:func:`evaluate`):
-    those of :data:`TARGETS`, and ``position``, a held-out position overlap with the junction
-    and residual corrections at least that of the pieces laid end to end without them."""
-    within = lambda x, key: TARGETS[key][0] <= x <= TARGETS[key][1]
-    c, held = results["claims"], results["scores"]["heldout"]
-    return {"jitter": within(c["jitter_ours"], "jitter"), "junction": within(c["jump_ratio_ours"], "junction"),
-            "spread": all(within(x, "spread") for x in results["dispersion"]["ours"]),
-            "position": held["ours"]["position"]["mean"] >= held["ours_no_residuals"]["position"]["mean"]}
+MIN_GENERATED_FRAMES = 20000
+#: The default number of seeds lies in this range.
+SEED_RANGE = (10, 50)
 
 
 def default_n_seeds(n_frames: int) -> int:
-    """Seeds, between 5 and 20, for at least :data:`MIN_GENERATED_FRAMES` generated frames.
+    """Seeds, between 10 and 50, for at least :data:`MIN_GENERATED_FRAMES` generated frames.
 
-    A short video's scores vary more from seed to seed: on V1 (317 frames), the held-out
-    position of ours moved by ±0.011 (standard error of a 5-seed mean), more than the
-    differences the claims compare, and the acceleration power above 5 Hz by ±0.14.
+    The verdicts (:mod:`replicate.findings`) rest on standard errors over the seeds, estimated
+    from the seeds themselves: with 10 the estimate has 9 degrees of freedom, and a margin of 2
+    of them is significant at 7.7% (two-sided) where 5 seeds would give 12%. A short video's
+    scores vary more from seed to seed, and its seeds cost little, so it gets more: on V1 (317
+    frames) the spread of mode 3 has a standard error of 0.05 with 19 seeds.
 
     Examples
     --------
     >>> default_n_seeds(317), default_n_seeds(1069), default_n_seeds(20000)
-    (19, 6, 5)
+    (50, 19, 10)
     """
-    return int(np.clip(-(-MIN_GENERATED_FRAMES // max(int(n_frames), 1)), 5, 20))
+    return int(np.clip(-(-MIN_GENERATED_FRAMES // max(int(n_frames), 1)), *SEED_RANGE))
 
 
 def miss_probabilities(vlmm, n_labels: int, n_sequences: int = 200, rng=None) -> np.ndarray:
@@ -275,8 +262,8 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
           averaged over the seeds;
         - ``memorisation``: share of generated frames within 0.05 training spreads of a training
           frame (``ours``, ``ar2``: averaged over the seeds; ``reference``: the held-out data),
-          and ``singleton_pieces``: share of our first generated trajectory's pieces drawn from
-          one-member groups;
+          and ``singleton_pieces``: share of our generated pieces drawn from
+          one-member groups (averaged over the seeds);
         - ``dispersion``: per generator, the standard deviation of each of the first six modes
           against the training's, of every seed's frames pooled; and ``piece_weighted``, the
           training's own spread with every piece weighted equally against its frames'
@@ -290,7 +277,14 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
           long as that trajectory's never draws it, by :func:`miss_probabilities`) and
           ``unexpected_unvisited`` (unvisited groups whose ``p_unvisited`` is under
           :data:`RARE`: missed although the VLMM says they should appear);
-        - ``segmentation``: ``modes``, ``nodes``, ``pieces``; ``timings`` (seconds).
+        - ``dispersion_se``: per generator, the jackknife standard error over seeds of its
+          ``dispersion`` (:func:`replicate.measures.dispersion_se`);
+        - ``per_seed``: every seed's value of the seeded ``claims`` and ``memorisation`` measures
+          (keys as in those, ``memorisation_`` prefixed), from which
+          :func:`replicate.findings.cells` takes their standard errors;
+        - ``segmentation``: ``modes``, ``nodes``, ``pieces``; ``timings`` (seconds);
+        - ``findings``: the verdict on every claim, ``{claim: {"claim", "margin", "se",
+          "verdict", "detail"}}`` (:func:`replicate.findings.findings`).
     models : dict
         Fitted to the whole ``Y`` (:func:`replicate.pipeline.fit_models`).
     generated : dict
@@ -346,12 +340,15 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
             heldout["note"] = (f"the AR(2) fit to the first {n} frames is unstable (its simulation would "
                                "diverge), so AR(2) has no held-out score")
     scores["heldout"]["replay"] = [score(held, train, pairs=pairs)]
-    means = {k: np.mean([r["measures"][k] for r in records], axis=0) for k in records[0]["measures"]}
-    means.update({f"dispersion_{m}": measures.dispersion(np.concatenate([r["modes"][m] for r in records]), Y)
-                  for m in MODELS if m in records[0]["modes"]})
-    n_seeds = len(records)
     bm = fitted.models["behaviour"]
     sizes = np.bincount(bm.labels_, minlength=bm.n_groups_)
+    per_seed = {k: [float(r["measures"][k]) for r in records] for k in records[0]["measures"]}
+    per_seed["memorisation_singleton_pieces"] = [float(np.mean(sizes[np.asarray(r["drawn"])] == 1)) for r in records]
+    means = {k: float(np.mean(v)) for k, v in per_seed.items()}
+    generated = [m for m in MODELS if m in records[0]["modes"]]
+    means.update({f"dispersion_{m}": measures.dispersion(np.concatenate([r["modes"][m] for r in records]), Y)
+                  for m in generated})
+    n_seeds = len(records)
     drawn = np.asarray(records[0]["drawn"])
     visited = np.unique(drawn)
     unvisited = np.setdiff1d(np.arange(len(sizes)), visited)
@@ -374,14 +371,17 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
             "swings_ours": float(means["swings_ours"]), "swings_ar2": float(means["swings_ar2"])},
         "memorisation": {"ours": float(means["memorisation_ours"]), "ar2": float(means["memorisation_ar2"]),
                          "reference": measures.memorisation(held, train),
-                         "singleton_pieces": float(np.mean(sizes[drawn] == 1))},
+                         "singleton_pieces": means["memorisation_singleton_pieces"]},
         "dispersion": {**{m: means[f"dispersion_{m}"].tolist() for m in MODELS},
                        "piece_weighted": measures.piece_weighted_spread(Y, bm.pieces_).tolist(),
                        "reference": measures.dispersion(held, train).tolist()},
+        "dispersion_se": {m: measures.dispersion_se([r["modes"][m] for r in records], Y).tolist() for m in generated},
+        "per_seed": per_seed,
         "groups": {"sizes": sizes.tolist(), "densities": [g.density for g in bm.groups_], "visited": len(visited),
                    "unvisited_share": float(sizes[unvisited].sum() / sizes.sum()),
                    "p_unvisited": p_miss.tolist(),
                    "unexpected_unvisited": [int(k) for k in unvisited if p_miss[k] < RARE]},
         "segmentation": {"modes": len(seg.modes), "nodes": len(seg.nodes), "pieces": len(bm.pieces_)},
     }
+    results["findings"] = {k: f.to_dict() for k, f in findings.findings(results).items()}
     return results

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["junction_jumps", "high_frequency_ratio", "swing_rate", "memorisation", "dispersion",
-           "piece_weighted_spread", "spread"]
+           "piece_weighted_spread", "spread", "dispersion_se"]
 
 
 def spread(Y: np.ndarray) -> float:
@@ -129,6 +129,39 @@ def dispersion(Y: np.ndarray, training: np.ndarray, modes: int = 6) -> np.ndarra
     Y, training = np.asarray(Y, float), np.asarray(training, float)
     k = min(modes, Y.shape[1])
     return Y[:, :k].std(axis=0) / training[:, :k].std(axis=0)
+
+
+def dispersion_se(parts: list[np.ndarray], training: np.ndarray, modes: int = 6) -> np.ndarray:
+    """Jackknife standard error, over ``parts``, of :func:`dispersion` of the parts pooled.
+
+    Each part (a seed's generated trajectory) is left out in turn; the spread of the others pooled
+    varies as much as the pooled estimate does from one draw of parts to another.
+
+    Parameters
+    ----------
+    parts : list of (n_frames_k, d) ndarray
+    training : (n_frames, d) ndarray
+    modes : int
+
+    Returns
+    -------
+    (min(modes, d),) ndarray
+        0 for a single part.
+    """
+    k = min(modes, np.asarray(parts[0]).shape[1])
+    n = len(parts)
+    if n < 2:
+        return np.zeros(k)
+    parts = [np.asarray(p, float)[:, :k] for p in parts]
+    scale = np.asarray(training, float)[:, :k].std(axis=0)
+    center = np.concatenate(parts).mean(axis=0)          # sums about a common centre keep precision
+    s1 = np.array([(p - center).sum(axis=0) for p in parts])
+    s2 = np.array([((p - center) ** 2).sum(axis=0) for p in parts])
+    counts = np.array([len(p) for p in parts], float)[:, None]
+    rest = lambda a: a.sum(axis=0) - a                    # every part's leave-one-out total
+    n_rest = rest(counts)
+    loo = np.sqrt(np.maximum(rest(s2) / n_rest - (rest(s1) / n_rest) ** 2, 0)) / scale
+    return np.sqrt((n - 1) / n * ((loo - loo.mean(axis=0)) ** 2).sum(axis=0))
 
 
 def piece_weighted_spread(Y: np.ndarray, pieces: np.ndarray, modes: int = 6) -> np.ndarray:

@@ -7,9 +7,7 @@ with OpenCV and written as browser-playable H.264 MP4 through the ffmpeg binary 
 
 from __future__ import annotations
 
-import functools
 import os
-import platform
 import tempfile
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -19,7 +17,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["VideoReader", "VideoWriter", "write_video", "concat_videos", "video_info", "cpu_info", "cpu_flags", "frames_every",
+__all__ = ["VideoReader", "VideoWriter", "write_video", "concat_videos", "video_info", "frames_every",
            "frames_every_indices"]
 
 
@@ -145,35 +143,6 @@ def video_info(path: str | os.PathLike) -> dict:
     return {"frames": n, "fps": reader.fps, "width": reader.size[0], "height": reader.size[1]}
 
 
-@functools.cache
-def cpu_info() -> dict[str, str]:
-    """The first CPU's fields as Linux lists them in ``/proc/cpuinfo`` (``vendor_id``,
-    ``model name``, ``flags``, ...), read once; empty elsewhere."""
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return {}
-    first = text.split("\n\n", 1)[0]
-    return {k.strip(): v.strip() for k, _, v in (line.partition(":") for line in first.splitlines())}
-
-
-def cpu_flags() -> frozenset:
-    """The CPU's feature flags as Linux lists them (:func:`cpu_info`), empty elsewhere."""
-    return frozenset(cpu_info().get("flags", "").split())
-
-
-def _x264_asm() -> list[str]:
-    """x264's options that hold its assembly to AVX2 on an x86-64 machine that has it, else none.
-
-    x264 picks its routines by the CPU, and its AVX-512 ones do not give the same bitstream:
-    on an AVX-512 Xeon, V1 encoded to other bytes than with ``asm=AVX2`` (which gives the same
-    bytes whichever of the lesser flags join it), so a video rendered there was tracked to other
-    numbers than on an AVX2-only machine. Other CPUs (no AVX2, not x86) keep x264's own choice.
-    """
-    x86 = platform.machine().lower() in ("x86_64", "amd64")
-    return ["-x264-params", "asm=AVX2"] if x86 and "avx2" in cpu_flags() else []
-
-
 class VideoWriter:
     """Write frames to an H.264 MP4 file atomically.
 
@@ -195,8 +164,8 @@ class VideoWriter:
         x264 speed preset.
 
     threads : int or None
-        x264 threads; a fixed count (1 by default) makes the bitstream the same on every machine,
-        as does holding x264's assembly to AVX2 where the CPU has it (:func:`_x264_asm`).
+        x264 threads; a fixed count (1 by default) makes the bitstream the same on every run of
+        a machine, whatever its load.
     """
 
     def __init__(self, path, fps: float, size: tuple[int, int], crf: int = 18, preset: str = "veryfast",
@@ -215,7 +184,7 @@ class VideoWriter:
             str(self._tmp), self.size, fps=fps, codec="libx264", pix_fmt_in="bgr24",
             pix_fmt_out="yuv420p", macro_block_size=1, quality=None,
             output_params=["-crf", str(crf), "-preset", preset, "-movflags", "+faststart"]
-            + (["-threads", str(threads)] if threads else []) + _x264_asm(),
+            + (["-threads", str(threads)] if threads else []),
             ffmpeg_log_level="error")
         self._gen.send(None)
         self.n_frames = 0
