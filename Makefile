@@ -1,7 +1,8 @@
 # Build, test and benchmark the replication.
 #
 #   make book    venv + synthetic data (cached) + papermill + strict HTML build -> _build/html/
-#   make test    venv + pytest (all tests)
+#   make test    venv + pytest, the fast tier (all but the tests marked slow)
+#   make test-all  venv + pytest, every test (what CI runs)
 #   make bench   venv + every bench/*.py
 #   make data    render the synthetic videos into data/synth/{no,expressions,dialog}[-take2]
 #   make expected  record tests/expected/table1.json (the table CI checks, in standard errors)
@@ -43,7 +44,7 @@ timed = t0=$$(date +%s%N); l0=$(load_average); b0=$(busy_ticks); $(2); rc=$$?; \
 	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s wall, $$cpu s CPU (machine busy \
 	$$((db / 10)).$$((db % 10)) core-s; load average $$l0 before, $(load_average) after)"; exit $$rc
 
-.PHONY: all venv data book book-stages test bench expected clean distclean
+.PHONY: all venv data book book-stages test test-all bench expected clean distclean
 
 # One BLAS thread a process. The build runs as many processes as there are cores (the renders'
 # workers, book/parallel.py's jobs, the notebooks' kernels), and OpenBLAS's own threads, one per
@@ -122,9 +123,15 @@ book-stages: venv data
 	@echo "[book] HTML: $(abspath _build/html/index.html)"
 
 # The test files share the cores (pytest-xdist), a file to a worker, so that a module's fixtures
-# (the reduced Table 1 run, rendered clips) are computed once.
+# (the reduced Table 1 run, rendered clips) are computed once. `make test` is the fast tier: every
+# test but those marked slow (the whole-book build, the Table 1 run, signals, the wheel, the
+# sweeps); `make test-all` runs them all, as CI does. Both print the slowest tests.
+PYTEST := $(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --durations=15
 test: venv
-	@$(call timed,test,$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS))
+	@$(call timed,test,$(PYTEST) -m "not slow" $(PYTEST_ARGS))
+
+test-all: venv
+	@$(call timed,test-all,$(PYTEST) $(PYTEST_ARGS))
 
 # record tests/expected/table1.json: the reference run and its perturbation ensemble (explain the change in its commit)
 expected: venv

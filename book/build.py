@@ -32,6 +32,8 @@ on a shared machine the CPU seconds are the work, the wall seconds include the w
      (``replicate.book.publish_video``), so they end up in ``_build/html/_static/videos/``
      (Jupyter Book adds an existing ``_static`` folder to Sphinx's ``html_static_path``);
    - ``results_dir``: where the per-video runs write their results;
+   - ``recorded_table``: the Table 1 the tests check, with its verdicts over an ensemble of
+     machine-like runs (``tests/expected/table1.json``);
    - ``sweep_dir``: the sweep page's folder (its output is kept for later builds);
    - ``tracked_videos``: each per-video run's label, video and annotations (and its second
      take's), which the sweep page tracks through the same cache, so it need not wait for them;
@@ -447,7 +449,8 @@ def main(argv=None) -> int:
     src, html_dir = out / "src", out / "html"
     data_dir = Path(args.data_dir).resolve()
     book_params = {"data_dir": str(data_dir), "static_dir": str(src / "_static"),
-                   "results_dir": str(out / "results"), "sweep_dir": str(out / "results" / "sweep")}
+                   "results_dir": str(out / "results"), "sweep_dir": str(out / "results" / "sweep"),
+                   "recorded_table": str(ROOT / "tests" / "expected" / "table1.json")}
     book_params.update({k: yaml.safe_load(v) for k, v in args.parameter})
     workers = args.workers or default_workers()
     from replicate.outputs import Interrupted, raise_on_signals

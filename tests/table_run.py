@@ -6,17 +6,28 @@ length and the dialog at 3000 frames, so that CI stays within minutes.
 The recorded table (``tests/expected/table1.json``, one for every machine) holds, for every cell
 of every video (:func:`replicate.findings.cells`), the mean over seeds, its standard error and
 the number of seeds, and the cell's ``spread``: its standard deviation over an ensemble of runs
-whose inputs differ in their last bits, which is what another machine changes. The tracker and
+whose arithmetic differs in its last bits, which is what another machine changes. The tracker and
 the segmentation amplify last-bit differences (an AMD EPYC and an Intel Xeon parted by up to 0.05
 in the dialog's overlaps), and cells no seed moves (the training's own junction ratio, the data's
 spread) move only that way. The ensemble (:data:`ENSEMBLE`):
 
-- the whole run (rendering, tracking, fitting, scoring) with numpy's and OpenBLAS's pre-AVX2
-  code paths, and again with two BLAS threads: the arithmetic of other CPUs;
+- the whole run (rendering, tracking, fitting, scoring) with other code paths of numpy, OpenBLAS
+  and OpenCV (pre-AVX2 ones, each alone and numpy's with OpenBLAS's), and with two BLAS threads:
+  the arithmetic of other CPUs. Of these only numpy's and OpenCV's move the tracked trajectory
+  here, so three more whole runs move the annotations by 1e-3 px (the last digit their files
+  keep), which changes the AAM, and so every tracked frame, in its last bits;
 - the tracked trajectories plus Gaussian noise of 1e-6 of each dimension's standard deviation,
   three draws, evaluated again: what moves with the segmentation alone.
 
-It also holds every claim's verdict (:func:`replicate.findings.findings`) on the reference run.
+The recorded spread is that of the whole runs (and the reference): another machine tracks to
+another trajectory, and noise added after tracking leaves the data's own cells as they were. Each
+member is also checked against a table whose spread it took no part in, as a new machine would be
+(``ensemble_check``).
+
+It also holds every claim's verdict (:func:`replicate.findings.findings`) on the reference run,
+with its margin's spread over the same runs and the verdict across machines, which adds that
+spread to the margin's error (:func:`replicate.findings.across_machines`), and every member's
+own verdicts (``ensemble_verdicts``).
 
     python tests/table_run.py [--workdir DIR]     # (make expected) record tests/expected/table1.json
 """
@@ -34,9 +45,17 @@ EXPECTED = ROOT / "tests" / "expected" / "table1.json"
 VIDEOS = (("no", "V1", None), ("expressions", "V2", None), ("dialog", "V3", 3000))
 #: Ensemble members that rerun everything: name, environment. The first two are x86-64 only
 #: (elsewhere the variables change nothing, and the members repeat the reference run).
-ENSEMBLE = (("pre-AVX2 numpy and OpenBLAS", {"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR",
-                                              "OPENBLAS_CORETYPE": "Nehalem"}),
-            ("two BLAS threads", {"OPENBLAS_NUM_THREADS": "2"}))
+_NO_AVX2_NUMPY = "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"
+#: The variable naming a member's draw of annotation noise (read by this script's member runs only).
+ANNOTATION_DRAW = "TABLE_RUN_ANNOTATION_DRAW"
+#: The annotation noise's standard deviation, in pixels: the last digit the .pts files keep.
+ANNOTATION_NOISE = 1e-3
+ENSEMBLE = (("pre-AVX2 numpy and OpenBLAS", {"NPY_DISABLE_CPU_FEATURES": _NO_AVX2_NUMPY, "OPENBLAS_CORETYPE": "Nehalem"}),
+            ("two BLAS threads", {"OPENBLAS_NUM_THREADS": "2"}),
+            ("numpy without AVX2", {"NPY_DISABLE_CPU_FEATURES": _NO_AVX2_NUMPY}),
+            ("OpenBLAS's Sandy Bridge kernels", {"OPENBLAS_CORETYPE": "Sandybridge"}),
+            ("OpenCV without AVX2 and FMA", {"OPENCV_CPU_DISABLE": "AVX2,FMA3"}),
+            *((f"annotations moved by 1e-3 px, draw {k}", {ANNOTATION_DRAW: str(k)}) for k in range(3)))
 #: Draws of the trajectory-noise members, and the noise's size against each dimension's spread.
 NOISE_DRAWS, NOISE = 3, 1e-6
 
@@ -55,11 +74,29 @@ def _execute(scenario: str, label: str, workdir: Path) -> None:
                             render_seconds=4.0, results_dir=str(workdir / "results"), static_dir=str(workdir / "static")))
 
 
-def run(workdir: Path) -> dict:
+def jitter_annotations(folder: Path, draw: int) -> None:
+    """Move every annotated point in ``folder`` by Gaussian noise of :data:`ANNOTATION_NOISE`
+    pixels (draw ``draw``), written back at the files' precision: an input that differs in its
+    last digits, so that the AAM, and every frame tracked with it, differs in its last bits."""
+    import zlib
+
+    import numpy as np
+
+    from replicate.landmarks import read_pts, write_pts
+
+    take = zlib.crc32(folder.parent.name.encode())         # the take's folder name: another draw per take
+    for path in sorted(folder.glob("*.pts")):
+        rng = np.random.default_rng([draw, take, int(path.stem)])
+        points = read_pts(path)
+        write_pts(path, points + ANNOTATION_NOISE * rng.standard_normal(points.shape))
+
+
+def run(workdir: Path, annotation_draw: int | None = None) -> dict:
     """Render the data, run the per-video template for each video, and return the results.
 
     The three notebooks run two at a time, longest first, each in its own kernel: their numbers
-    are those of one after another.
+    are those of one after another. ``annotation_draw`` moves the annotations first
+    (:func:`jitter_annotations`).
     """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
@@ -71,6 +108,9 @@ def run(workdir: Path) -> dict:
     for scenario, _, frames in VIDEOS:
         render_sequence(scenario, workdir / "data" / scenario, seed=1, n_frames=frames, progress=False)
         render_sequence(scenario, workdir / "data" / f"{scenario}-take2", seed=2, n_frames=frames, progress=False)
+        if annotation_draw is not None:
+            for take in (scenario, f"{scenario}-take2"):
+                jitter_annotations(workdir / "data" / take / "annotations", annotation_draw)
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context(start_method())) as pool:
         for done in [pool.submit(_execute, s, label, workdir) for s, label, _ in VIDEOS[::-1]]:
             done.result()
@@ -115,25 +155,61 @@ def record(workdir: Path) -> dict:
     """Run the reference and every ensemble member in ``workdir``; the recorded table's content."""
     import numpy as np
 
+    from replicate.findings import Z_TOLERANCE, across_machines, deviations
+
+    from replicate.io import write_text_atomic
+
     workdir = Path(workdir)
-    members = {"reference": run(workdir / "reference")}
+    done = lambda sub: all((sub / "results" / f"{s}.json").is_file() for s, _, _ in VIDEOS)
+    load = lambda sub: {s: json.loads((sub / "results" / f"{s}.json").read_text()) for s, _, _ in VIDEOS}
+    # a member whose results are in the folder already is read, so that an interrupted record resumes
+    members = {"reference": load(workdir / "reference") if done(workdir / "reference") else run(workdir / "reference")}
     for i, (name, env) in enumerate(ENSEMBLE):
         sub = workdir / f"member{i}"
         print(f"[expected] ensemble: {name}", file=sys.stderr)
-        subprocess.run([sys.executable, __file__, "--member", str(sub)], check=True, env={**os.environ, **env})
-        members[name] = {s: json.loads((sub / "results" / f"{s}.json").read_text()) for s, _, _ in VIDEOS}
+        if not done(sub):
+            subprocess.run([sys.executable, __file__, "--member", str(sub)], check=True, env={**os.environ, **env})
+        members[name] = load(sub)
     for draw in range(NOISE_DRAWS):
+        sub = workdir / f"noise{draw}"
         print(f"[expected] ensemble: trajectory noise, draw {draw}", file=sys.stderr)
-        members[f"trajectory noise {draw}"] = noise_member(workdir / "reference", draw)
+        if not done(sub):
+            (sub / "results").mkdir(parents=True, exist_ok=True)
+            for s, r in noise_member(workdir / "reference", draw).items():
+                write_text_atomic(sub / "results" / f"{s}.json", json.dumps(r))
+        members[f"trajectory noise {draw}"] = load(sub)
     tables = {name: table(r) for name, r in members.items()}
     ref = tables["reference"]
-    cells = {s: {c: {"mean": e.mean, "se": e.se, "n": e.n,
-                     "spread": float(np.std([t[s][c].mean for t in tables.values() if c in t[s]], ddof=1))}
-                 for c, e in ref[s].items()} for s in ref}
-    found = {s: {k: f.to_dict() for k, f in v.items()} for s, v in verdicts(members["reference"]).items()}
-    ensemble = {name: {s: {k: f.verdict for k, f in v.items()} for s, v in verdicts(r).items()}
-                for name, r in members.items() if name != "reference"}
-    return {"cells": cells, "verdicts": found, "ensemble_verdicts": ensemble,
+    machines = ["reference"] + [name for name, _ in ENSEMBLE]
+
+    def recorded(names):
+        return {s: {c: {"mean": e.mean, "se": e.se, "n": e.n,
+                        "spread": float(np.std([tables[m][s][c].mean for m in names], ddof=1))}
+                    for c, e in ref[s].items()} for s in ref}
+
+    # the spread is the whole runs': another machine tracks to another trajectory, which the
+    # noise added after tracking does not reproduce (it leaves the data's own cells as they were)
+    cells = recorded(machines)
+    # each member checked as a new machine would be, against a table whose spread it took no part in
+    check = {}
+    for name in tables:
+        if name != "reference":
+            held = recorded([m for m in machines if m != name])
+            devs = [(s, d) for s in ref for d in deviations(held[s], tables[name][s])]
+            s, worst = max(devs, key=lambda sd: sd[1].z)
+            check[name] = {"largest_z": worst.z, "cell": f"{s} {worst.cell}", "failing": sum(not d.ok for _, d in devs)}
+            print(f"[expected] {name}: largest deviation {worst.z:.2f} standard errors ({s} {worst.cell}), "
+                  f"{check[name]['failing']} cells beyond {Z_TOLERANCE}", file=sys.stderr)
+    found = {name: verdicts(members[name]) for name in machines}
+    claims = {}
+    for s, per_claim in found["reference"].items():
+        claims[s] = {}
+        for k, f in per_claim.items():
+            spread = float(np.std([found[m][s][k].margin for m in machines if k in found[m][s]], ddof=1))
+            claims[s][k] = {**f.to_dict(), "spread": spread, "across_machines": across_machines(f, spread)}
+    ensemble = {name: {s: {k: f.verdict for k, f in v.items()} for s, v in verdicts(members[name]).items()}
+                for name in members if name != "reference"}
+    return {"cells": cells, "verdicts": claims, "ensemble_verdicts": ensemble, "ensemble_check": check,
             "ensemble": [name for name in members if name != "reference"]}
 
 
@@ -146,7 +222,8 @@ if __name__ == "__main__":
     ap.add_argument("--member", help=argparse.SUPPRESS)      # one ensemble member's run, into this folder
     args = ap.parse_args()
     if args.member:
-        run(Path(args.member))
+        draw = os.environ.get(ANNOTATION_DRAW)
+        run(Path(args.member), None if draw is None else int(draw))
         sys.exit(0)
     from replicate.io import write_text_atomic
 

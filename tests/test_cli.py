@@ -100,6 +100,7 @@ def test_video_without_a_face(tmp_path):
 
 @pytest.mark.skipif(not HAS_DLIB, reason="dlib is not installed (pip install -r requirements-dlib.txt)")
 @pytest.mark.skipif(not REAL.is_dir(), reason=f"the real videos are not here ({REAL} is absent)")
+@pytest.mark.slow           # dlib on 60 frames, capacity validation and tracking of a real clip
 def test_real_footage_end_to_end(tmp_path):
     out = tmp_path / "cap13"
     r = replicate("run", REAL / "cap13_edit2.mp4", "--auto-annotate", "60", "--out", out, "--seconds", "2", "--quiet")

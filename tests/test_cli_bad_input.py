@@ -259,6 +259,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow           # a subprocess a case, each importing the package, some tracking the clip
 @pytest.mark.parametrize("make, argv, message", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
 def test_bad_input_is_one_line_and_touches_nothing(template, tmp_path, make, argv, message):
     ws = tmp_path / "ws"

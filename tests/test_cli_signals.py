@@ -19,6 +19,9 @@ import pytest
 
 from data_synth.generate import render_sequence
 
+# many subprocesses, each tracking a clip
+pytestmark = pytest.mark.slow
+
 
 def snapshot(folder: Path) -> dict:
     return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "dir"

@@ -107,3 +107,12 @@ def test_bands_are_closed_ranges():
     assert f["jitter"].verdict == f["junction"].verdict == f["spread"].verdict == "holds"
     assert f["corrections_heldout_position"].verdict == "holds"          # no cost at all
     assert f["ahead_training_position"].verdict == "inconclusive"         # level is not ahead
+
+
+def test_across_machines_adds_the_margins_spread_to_its_error():
+    from replicate.findings import Finding, across_machines
+
+    f = Finding("ahead_training_position", 0.03, 0.01, "holds")
+    assert across_machines(f, 0.0) == "holds"
+    assert across_machines(f, 0.02) == "inconclusive"                 # 0.03 < 2·sqrt(0.01² + 0.02²)
+    assert across_machines(Finding("junction", 0.0, 0.0, "holds"), 0.0) == "holds"   # a bound admits equality

@@ -13,6 +13,7 @@ from data_synth.generate import render_sequence
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow
 def test_report_runs_from_an_installed_wheel(tmp_path):
     wheels = tmp_path / "wheels"
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",

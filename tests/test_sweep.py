@@ -23,6 +23,9 @@ from replicate.outputs import MARKER
 from replicate.sweep import run_sweep
 from replicate.sweepfile import read_sweep
 
+# sweeps on a Dask cluster of local workers
+pytestmark = pytest.mark.slow
+
 pytest.importorskip("dask.distributed")
 
 VIDEOS = {"A": 1, "B": 2}          # name: seed of the synthetic "no" video

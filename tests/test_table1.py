@@ -11,8 +11,10 @@ The tolerance is :data:`replicate.findings.Z_TOLERANCE` = 4 standard errors of t
 ``sqrt(se_recorded² + se_now² + 2·spread²)``: a Gaussian difference exceeds it with probability
 6.3e-5, so over the table's ~200 cells a machine whose numbers differ only by chance fails with
 probability about 1%, while a broken stage moves the cells it feeds by tens of standard errors.
-The claims are checked as verdicts: none that is conclusive on both sides may differ from the
-recorded one, and the paper's own claims on V1 and V2 must hold conclusively.
+The claims are checked as verdicts across machines, each margin's error including its recorded
+spread over the same ensemble (:func:`replicate.findings.across_machines`): none that is
+conclusive both in the recorded table and now may differ, and the paper's own claims on V1 and V2
+must hold conclusively.
 """
 
 import json
@@ -20,7 +22,7 @@ import json
 import pytest
 
 from table_run import EXPECTED, VIDEOS, run, table, verdicts
-from replicate.findings import PAPER_CLAIMS, Z_TOLERANCE, deviations
+from replicate.findings import PAPER_CLAIMS, Z_TOLERANCE, across_machines, deviations
 
 pytestmark = pytest.mark.slow
 
@@ -51,21 +53,23 @@ def test_every_cell_lies_within_its_standard_errors(results, recorded, capsys):
 
 
 def test_no_conclusive_verdict_differs_from_the_recorded_one(results, recorded):
+    """Verdicts across machines: each margin's error includes its recorded spread over the ensemble."""
     now = verdicts(results)
     for video, claims in recorded["verdicts"].items():
         assert set(now[video]) == set(claims), video
         for claim, was in claims.items():
-            got = now[video][claim]
-            if "inconclusive" not in (got.verdict, was["verdict"]):
-                assert got.verdict == was["verdict"], (video, claim, str(got), was)
+            got = across_machines(now[video][claim], was["spread"])
+            if "inconclusive" not in (got, was["across_machines"]):
+                assert got == was["across_machines"], (video, claim, str(now[video][claim]), was)
 
 
 @pytest.mark.parametrize("video", ["no", "expressions"])
-def test_the_papers_claims_hold_conclusively_on_the_structured_videos(results, video):
-    """Ours significantly ahead of AR(2) against the training video, and jumps without residuals."""
+def test_the_papers_claims_hold_conclusively_on_the_structured_videos(results, recorded, video):
+    """Ours ahead of AR(2) against the training video, and jumps without residuals, across machines."""
     now = verdicts(results)[video]
     for claim in PAPER_CLAIMS:
-        assert now[claim].verdict == "holds", (video, claim, str(now[claim]))
+        spread = recorded["verdicts"][video][claim]["spread"]
+        assert across_machines(now[claim], spread) == "holds", (video, claim, str(now[claim]), spread)
 
 
 def test_every_group_the_vlmm_expects_is_visited(results):

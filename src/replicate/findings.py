@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["Estimate", "Finding", "Deviation", "cells", "findings", "verdict", "deviations", "combine",
+__all__ = ["Estimate", "Finding", "Deviation", "cells", "findings", "verdict", "across_machines", "deviations", "combine",
            "Z_VERDICT", "Z_TOLERANCE", "CLAIMS", "PAPER_CLAIMS", "PAPER_CLAIMS_DIALOG", "STRICT", "BOUNDS", "COMPARABLE"]
 
 #: A margin within this many standard errors of zero is inconclusive (a two-sided 5% level).
@@ -107,6 +107,16 @@ def verdict(margin: float, se: float, z: float = Z_VERDICT, strict: bool = True)
     if margin < -z * se:
         return "fails"
     return "inconclusive"
+
+
+def across_machines(finding: Finding, spread: float, z: float = Z_VERDICT) -> str:
+    """The verdict on ``finding`` with the margin's ``spread`` over machines added to its error.
+
+    A margin moves from one machine to another by more than its seeds say: the tracker and the
+    segmentation amplify last-bit differences into another trajectory. ``spread`` is the margin's
+    standard deviation over an ensemble of such runs; the verdict uses ``sqrt(se² + spread²)``.
+    """
+    return verdict(finding.margin, float(np.hypot(finding.se, spread)), z, strict=finding.claim in STRICT)
 
 
 def _score_cells(scores: dict) -> dict[str, Estimate]:
@@ -260,10 +270,11 @@ def deviations(recorded: dict[str, dict], now: dict[str, Estimate], z: float = Z
     """Every cell of ``recorded`` and of ``now``, the two compared in standard errors.
 
     The standard error of a difference is ``sqrt(se_recorded² + se_now² + 2·spread²)``:
-    ``spread`` is the recorded cell's standard deviation over an ensemble of runs whose inputs
-    differ in their last bits (other instruction sets and thread counts, the trajectory plus noise
-    at 1e-6 of its spread), which stands for what another machine changes; two machines each draw
-    from it, hence twice its variance. A cell with no error at all must match to 1e-9.
+    ``spread`` is the recorded cell's standard deviation over an ensemble of whole runs whose
+    arithmetic differs in its last bits (other instruction sets and thread counts), which stands
+    for what another machine changes: the tracker and the segmentation amplify such differences,
+    and move even the cells no seed moves. The recorded run and the new one each draw from it,
+    hence twice its variance. A cell with no error at all must match to 1e-9.
 
     Parameters
     ----------
