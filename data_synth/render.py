@@ -102,11 +102,12 @@ class Renderer:
         m = self._affines(pts, controls[len(EXPRESSIONS):len(EXPRESSIONS) + 2])
         map_x, map_y = pixel_maps(ids, m, origin=(x0, y0))
         sample = lambda img: cv2.remap(img, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-        albedo, normals, wrinkles = sample(self._albedo255), sample(self.atlas.normals), sample(self.atlas.wrinkles)
+        albedo, normals = sample(self._albedo255), sample(self.atlas.normals)
         light = (rot.T @ _LIGHT).astype(np.float32)[None]      # the light in head coordinates
         depth = np.minimum(controls[: len(EXPRESSIONS)] @ self._wrinkle_gain, 1).astype(np.float32)[None]
         shade = _AMBIENT + _DIFFUSE * np.maximum(cv2.transform(normals, light), 0)
-        shade *= 1 - cv2.transform(wrinkles, depth)
+        if depth.any():   # no wrinkle-driving expression (most frames): the factor is exactly 1
+            shade *= 1 - cv2.transform(sample(self.atlas.wrinkles), depth)
         face = albedo * shade[..., None]
 
         frame = self._background255.copy()

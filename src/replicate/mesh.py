@@ -89,9 +89,12 @@ def rasterise(points: np.ndarray, triangles: np.ndarray, shape: tuple[int, int],
     if n >= np.iinfo(np.int16).max:
         raise InputError(f"{n} triangles: at most {np.iinfo(np.int16).max - 1} can be rasterised")
     ids = np.full(shape, n, np.int16)
-    fixed = np.round((np.asarray(points, float)[triangles] - origin) * 16).astype(np.int32)  # 4 sub-pixel bits
-    for t in range(n) if order is None else order:
-        cv2.fillConvexPoly(ids, fixed[t], int(t), cv2.LINE_8, 4)
+    order = np.arange(n) if order is None else np.asarray(order)
+    # only the drawn triangles, in drawing order, iterated as Python ints and (3, 2) arrays
+    fixed = np.round((np.asarray(points, float)[triangles[order]] - origin) * 16).astype(np.int32)  # 4 sub-pixel bits
+    fill = cv2.fillConvexPoly
+    for t, corners in zip(order.tolist(), fixed):
+        fill(ids, corners, t, cv2.LINE_8, 4)
     return ids
 
 
