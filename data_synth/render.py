@@ -49,8 +49,8 @@ class Renderer:
         self._albedo255 = self.atlas.albedo * np.float32(255)
         self._tri = self.geometry.triangles
         self._atlas_xy = Atlas.to_pixels(self.geometry.neutral).astype(np.float64)
-        self._is_eye = self.geometry.kind == "eye"
-        self._is_hole = self._is_eye | (self.geometry.kind == "mouth")
+        self._eyes = np.flatnonzero(self.geometry.kind == "eye")
+        self._holes = np.flatnonzero(np.isin(self.geometry.kind, ("eye", "mouth")))
         rng = np.random.default_rng([noise_seed, 7])
         self._noise = (rng.standard_normal((16, h + 16, w + 16, 3)) * noise_sigma).astype(np.float32)
         self._noise_seed = noise_seed
@@ -64,9 +64,9 @@ class Renderer:
         # holes: the least-squares rigid (affine) map of the head, shifted to the hole half
         src = np.column_stack((pts[_RIGID], np.ones(len(_RIGID))))
         rigid = np.linalg.lstsq(src, self._atlas_xy[_RIGID], rcond=None)[0].T   # (2, 3)
-        m[self._is_hole] = rigid
-        m[self._is_hole, 0, 2] += self.atlas.hole_shift
-        m[self._is_eye, :, 2] -= gaze * ATLAS_SCALE
+        m[self._holes] = rigid
+        m[self._holes, 0, 2] += self.atlas.hole_shift
+        m[self._eyes, :, 2] -= gaze * ATLAS_SCALE
         return m
 
     def render(self, controls: np.ndarray, pose: np.ndarray, index: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -108,14 +108,16 @@ class Renderer:
         shade = _AMBIENT + _DIFFUSE * np.maximum(cv2.transform(normals, light), 0)
         if depth.any():   # no wrinkle-driving expression (most frames): the factor is exactly 1
             shade *= 1 - cv2.transform(sample(self.atlas.wrinkles), depth)
-        face = albedo * shade[..., None]
+        # OpenCV's product of equal shapes: numpy's, broadcasting the shade, takes twice as long
+        face = cv2.multiply(albedo, cv2.merge((shade, shade, shade)), dst=albedo)
 
         frame = self._background255.copy()
         # OpenCV's masked copy: np.copyto with a broadcast mask takes eight times as long
-        frame[y0:y1, x0:x1] = cv2.copyTo(face, (ids < n_tri).view(np.uint8), frame[y0:y1, x0:x1])
+        cv2.copyTo(face, (ids < n_tri).view(np.uint8), frame[y0:y1, x0:x1])   # into the frame's view
         # lens blur, softening the mesh edges; the background is blurred already
         bx0, by0, bx1, by1 = max(x0 - 3, 0), max(y0 - 3, 0), min(x1 + 3, w), min(y1 + 3, h)
-        frame[by0:by1, bx0:bx1] = cv2.GaussianBlur(frame[by0:by1, bx0:bx1], (0, 0), 0.6)
+        region = frame[by0:by1, bx0:bx1]
+        cv2.GaussianBlur(region, (0, 0), 0.6, dst=region)
         k = (index * 2654435761 + self._noise_seed) & 0xFFFFFFFF  # a hash of the frame index
         dy, dx = (k >> 8) % 16, (k >> 16) % 16
         frame = cv2.add(frame, self._noise[k % 16, dy:dy + h, dx:dx + w], dtype=cv2.CV_8U)

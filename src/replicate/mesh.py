@@ -54,14 +54,17 @@ def triangle_affines(src: np.ndarray, dst: np.ndarray, triangles: np.ndarray) ->
     """
     q = np.asarray(src, float)[triangles]
     a = np.asarray(dst, float)[triangles]
-    e = np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], axis=2)   # edge vectors as columns
-    f = np.stack([a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]], axis=2)
-    det = e[:, 0, 0] * e[:, 1, 1] - e[:, 0, 1] * e[:, 1, 0]
+    e = q[:, 1:] - q[:, :1]                  # (n, edge, xy): the edge vectors of the source
+    f = np.ascontiguousarray((a[:, 1:] - a[:, :1]).transpose(0, 2, 1))   # ... of dst, as columns
+    det = e[:, 0, 0] * e[:, 1, 1] - e[:, 1, 0] * e[:, 0, 1]
     det = np.where(np.abs(det) < 1e-12, 1.0, det)
-    inv = np.stack([np.stack([e[:, 1, 1], -e[:, 0, 1]], 1), np.stack([-e[:, 1, 0], e[:, 0, 0]], 1)], 1)
-    lin = f @ (inv / det[:, None, None])
-    off = a[:, 0] - np.einsum("nij,nj->ni", lin, q[:, 0])
-    return np.concatenate([lin, off[:, :, None]], axis=2)
+    inv = np.empty((len(q), 2, 2))           # the adjugate of the source's edge columns
+    inv[:, 0, 0], inv[:, 0, 1] = e[:, 1, 1], -e[:, 1, 0]
+    inv[:, 1, 0], inv[:, 1, 1] = -e[:, 0, 1], e[:, 0, 0]
+    out = np.empty((len(q), 2, 3))
+    out[:, :, :2] = lin = f @ (inv / det[:, None, None])
+    out[:, :, 2] = a[:, 0] - np.einsum("nij,nj->ni", lin, q[:, 0])
+    return out
 
 
 def rasterise(points: np.ndarray, triangles: np.ndarray, shape: tuple[int, int],
@@ -116,13 +119,26 @@ def pixel_maps(ids: np.ndarray, affines: np.ndarray, origin: tuple[int, int] = (
         For ``cv2.remap``; pixels outside the mesh map far outside any image.
     """
     n = len(affines)
-    coef = np.concatenate([affines.reshape(n, 6), [[0, 0, -1e5, 0, 0, -1e5]]]).astype(np.float32)
-    # gathered into six (height, width) planes: the products below then read contiguous memory
-    c = np.take(np.ascontiguousarray(coef.T), ids, axis=1)
+    coef = np.zeros((6, max(n + 1, 256)), np.float32)
+    coef[:, :n] = affines.reshape(n, 6).T
+    coef[[2, 5], n] = -1e5
+    # gathered into six (height, width) planes, so the products below read contiguous memory;
+    # OpenCV's table look-up gathers faster than np.take where the indices fit in a byte
+    if n < 256:
+        ids8 = ids.astype(np.uint8)
+        c = [cv2.LUT(ids8, coef[k]) for k in range(6)]
+    else:
+        c = np.take(coef, ids, axis=1)
     h, w = ids.shape
     gx = np.arange(origin[0], origin[0] + w, dtype=np.float32)[None, :]
     gy = np.arange(origin[1], origin[1] + h, dtype=np.float32)[:, None]
-    return c[0] * gx + c[1] * gy + c[2], c[3] * gx + c[4] * gy + c[5]
+    maps = []
+    for k in (0, 3):                   # (c0 x + c1 y) + c2, in place
+        m = np.multiply(c[k], gx)
+        m += c[k + 1] * gy
+        m += c[k + 2]
+        maps.append(m)
+    return maps[0], maps[1]
 
 
 def warp_mesh(src_image: np.ndarray, src_points: np.ndarray, dst_points: np.ndarray,
