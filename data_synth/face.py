@@ -173,6 +173,20 @@ def _blend_shapes(v0: np.ndarray, groups: dict[str, np.ndarray]) -> np.ndarray:
     return np.stack([d[name] for name in EXPRESSIONS])
 
 
+def _inside(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Whether each of ``points`` ``(n, 2)`` lies inside the closed ``polygon`` ``(k, 2)``, ``(n,)`` bool.
+
+    The even-odd rule: a horizontal ray from the point crosses the outline an odd number of
+    times. (Here rather than matplotlib's, whose import cost each rendering process 0.7 s of CPU.)
+    """
+    a, b = polygon, np.roll(polygon, -1, axis=0)            # the edges a -> b
+    x, y = points[:, :1], points[:, 1:]
+    spans = (a[:, 1] > y) != (b[:, 1] > y)                  # (n, k): the edge spans the ray's height
+    with np.errstate(divide="ignore", invalid="ignore"):   # horizontal edges never span it
+        cross_x = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    return (spans & (x < cross_x)).sum(axis=1) % 2 == 1
+
+
 def rotation(yaw: float, pitch: float, roll: float) -> np.ndarray:
     """Rotation matrix ``R = Rz(roll) Rx(pitch) Ry(yaw)``, angles in degrees.
 
@@ -214,16 +228,14 @@ class FaceGeometry:
 
     def _mesh(self) -> tuple[np.ndarray, np.ndarray]:
         """Delaunay mesh of an open-mouthed face, so the lip and eye holes are clean polygons."""
-        from matplotlib.path import Path as Polygon
-
         open_face = self.deform({"jaw_open": 0.7, "surprise": 0.3})[:, :2]
         tri = Delaunay(open_face).simplices
         centroid = open_face[tri].mean(axis=1)
-        silhouette = Polygon(open_face[np.r_[self.groups["outline"], np.arange(16, -1, -1)]])
+        silhouette = open_face[np.r_[self.groups["outline"], np.arange(16, -1, -1)]]
         kind = np.full(len(tri), "skin", dtype=object)
-        kind[~silhouette.contains_points(centroid)] = "none"
+        kind[~_inside(silhouette, centroid)] = "none"
         for name, ring in (("eye", range(36, 42)), ("eye", range(42, 48)), ("mouth", range(60, 68))):
-            kind[Polygon(open_face[list(ring)]).contains_points(centroid)] = name
+            kind[_inside(open_face[list(ring)], centroid)] = name
         keep = kind != "none"
         tri, kind = tri[keep], kind[keep].astype(str)
         # orient every triangle counter-clockwise in the frontal view (y down: positive area)
