@@ -71,6 +71,18 @@ def test_mesh_does_not_fold_under_any_expression(geometry):
         assert (area > 0).all(), f"{name}: {np.sum(area <= 0)} skin triangles fold over"
 
 
+def test_point_in_polygon_agrees_with_matplotlib():
+    from matplotlib.path import Path
+
+    from data_synth.face import _inside
+
+    rng = np.random.default_rng(3)
+    for k in range(50):
+        polygon = rng.uniform(0, 10, (rng.integers(3, 12), 2))     # self-crossing ones too
+        points = rng.uniform(-1, 11, (400, 2))
+        np.testing.assert_array_equal(_inside(polygon, points), Path(polygon).contains_points(points))
+
+
 def test_mesh_holes_are_the_eyes_and_mouth(geometry):
     edges = {tuple(sorted(e)) for t in geometry.triangles for e in ((t[0], t[1]), (t[1], t[2]), (t[0], t[2]))}
     for ring in (range(36, 42), range(42, 48), range(60, 68)):

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from replicate.mesh import rasterise, signed_areas, triangle_affines, triangulate, warp_mesh
+from replicate.mesh import pixel_maps, rasterise, signed_areas, triangle_affines, triangulate, warp_mesh
 
 
 def grid_points():
@@ -50,3 +50,22 @@ def test_warp_by_a_translation_moves_the_image():
     ys, xs = np.nonzero(mask)
     keep = (ys >= 2) & (xs >= 3)
     np.testing.assert_allclose(out[ys[keep], xs[keep]], img[ys[keep] - 2, xs[keep] - 3], atol=1e-3)
+
+
+def test_pixel_maps_are_each_pixels_affine_map_whatever_the_mesh_size():
+    """The table look-up of small meshes and np.take of large ones give the same maps: each
+    pixel's (c0 x + c1 y) + c2 in float32, and far outside any image off the mesh."""
+    pts = grid_points()
+    tri = triangulate(pts)
+    ids = rasterise(pts, tri, (40, 50), origin=(30, 20))
+    affines = triangle_affines(pts, pts * 1.7 + [4, -3], tri)
+    # the same triangles among 300: the extra ones cover no pixel
+    padded = np.concatenate([affines, np.random.default_rng(2).normal(size=(300 - len(tri), 2, 3))])
+    big_ids = np.where(ids == len(tri), 300, ids).astype(np.int16)
+    small, large = pixel_maps(ids, affines, origin=(30, 20)), pixel_maps(big_ids, padded, origin=(30, 20))
+    c = np.concatenate([affines.reshape(-1, 6), [[0, 0, -1e5, 0, 0, -1e5]]]).astype(np.float32)[ids]
+    y, x = np.mgrid[20:60, 30:80].astype(np.float32)
+    for k, (a, b) in enumerate(zip(small, large)):
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, c[..., 3 * k] * x + c[..., 3 * k + 1] * y + c[..., 3 * k + 2])
+    assert (small[0][ids == len(tri)] < -1e4).all()
