@@ -258,7 +258,8 @@ class FaceGeometry:
         if isinstance(weights, dict):
             weights = [weights.get(name, 0.0) for name in EXPRESSIONS]
         w = np.asarray(weights, float)[: len(EXPRESSIONS)]
-        return self.neutral + np.tensordot(w, self.blend, axes=1)
+        # np.tensordot(w, self.blend, axes=1)'s product, without its bookkeeping
+        return self.neutral + np.dot(w.reshape(1, -1), self.blend.reshape(len(w), -1)).reshape(self.neutral.shape)
 
     def project(self, vertices: np.ndarray, pose, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rotate the head about the neck pivot and project it with a pinhole camera.
