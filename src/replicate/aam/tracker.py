@@ -93,7 +93,8 @@ class AAMTracker:
         Iterations from each start before the best few are refined.
     detector : bool
         Also start from the faces that OpenCV's frontal-face cascade finds in the frame, so that
-        a face lost far from its last position (beyond the shifts) can be found again.
+        a face lost far from its last position (beyond the shifts) can be found again (faces
+        narrower than :data:`MIN_FACE` of the last fit's are not looked for).
 
     Examples
     --------
@@ -114,6 +115,13 @@ class AAMTracker:
     >>> result.c.shape, bool(np.abs(result.shapes - shapes).max() < 3)
     ((10, 4), True)
     """
+
+    #: The cascade looks for faces at least this share of the width of the face it is to find
+    #: again (its box's, 0.78 of it the landmarks'): most of its work is in its smallest windows
+    #: (at 720x576, with a face 250 pixels wide, 100 ms of CPU a frame for every size, 20 ms from 125 up),
+    #: and a face half as wide is another face or none. On the real and synthetic clips every
+    #: global search found the same faces with this bound as without it.
+    MIN_FACE = 0.5
 
     def __init__(self, fitter: AAMFitter, threshold: float | None = None,
                  shifts=(-0.3, -0.15, 0.0, 0.15, 0.3), scales=(0.9, 1.0, 1.1), rotations=(-12.0, 0.0, 12.0),
@@ -145,17 +153,20 @@ class AAMTracker:
                     starts.append(compose_similarity(T, turn))
         return starts
 
-    def _detected_starts(self, grey: np.ndarray) -> list[np.ndarray]:
-        """Similarities placing the mean shape on the (at most two) largest detected faces."""
+    def _detected_starts(self, grey: np.ndarray, T: np.ndarray) -> list[np.ndarray]:
+        """Similarities placing the mean shape on the (at most two) largest detected faces at
+        least :data:`MIN_FACE` times as wide as the face placed by ``T``."""
         import cv2
 
         if self._cascade is None:
             self._cascade = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
         if self._cascade.empty():
             return []
-        faces = self._cascade.detectMultiScale(np.clip(grey, 0, 255).astype(np.uint8), 1.1, 4)
         mean = self.fitter.model.mean_shape_
         lo, hi = mean.min(axis=0), mean.max(axis=0)
+        smallest = int(self.MIN_FACE * (hi[0] - lo[0]) * np.hypot(T[0, 0], T[1, 0]) / 0.78)
+        faces = self._cascade.detectMultiScale(np.clip(grey, 0, 255).astype(np.uint8), 1.1, 4,
+                                               minSize=(smallest, smallest))
         starts = []
         for x, y, w, h in sorted(faces, key=lambda b: -b[2] * b[3])[:2]:
             # the cascade's box spans the brows to the chin: landmarks fill about its middle
@@ -170,7 +181,7 @@ class AAMTracker:
         """Best fit over starts around ``T`` and on detected faces (from the appearance ``c``): a
         few iterations from each, then full searches from the ``keep`` best."""
         f = self.fitter
-        starts = self._starts(T) + (self._detected_starts(grey) if self.detector else [])
+        starts = self._starts(T) + (self._detected_starts(grey, T) if self.detector else [])
         coarse = sorted((f.search(grey, c, T0, self.coarse_iterations) for T0 in starts),
                         key=lambda r: r.error)
         return min((f.search(grey, r.c, r.T) for r in coarse[:keep]), key=lambda r: r.error)
