@@ -32,6 +32,12 @@ __all__ = ["AAMFitter", "FitResult"]
 _KIND = "AAMFitter"
 
 
+def _mean_square(r: np.ndarray) -> float:
+    """``np.mean(r ** 2)`` of a residual ``(n_samples,)``, the same value without np.mean's
+    overhead."""
+    return float(np.square(r).sum() / r.size)
+
+
 def _similarity_step(t: np.ndarray) -> np.ndarray:
     da, db, dx, dy = t
     return np.array([[1 + da, -db, dx], [db, 1 + da, dy]])
@@ -179,11 +185,12 @@ class AAMFitter(RequiresFit):
         return self
 
     # --- searching -------------------------------------------------------------------------------
-    def _apply(self, c: np.ndarray, T: np.ndarray, delta: np.ndarray, k: float):
-        """Undo the displacement ``k * delta`` predicted from a residual."""
-        n_c = self.model.n_params
-        bound = self.clamp * self.model.param_std_
-        c_new = np.clip(c - k * delta[:n_c], -bound, bound)
+    def _apply(self, c: np.ndarray, T: np.ndarray, delta: np.ndarray, k: float, bound: np.ndarray):
+        """Undo the displacement ``k * delta`` predicted from a residual, the appearance
+        parameters kept within ``±bound``."""
+        n_c = len(c)
+        # np.clip's values, without its dispatch (a search calls this several times an iteration)
+        c_new = np.minimum(np.maximum(c - k * delta[:n_c], -bound), bound)
         T_new = compose_similarity(T, invert_similarity(_similarity_step(k * delta[n_c:])))
         return c_new, T_new
 
@@ -208,15 +215,16 @@ class AAMFitter(RequiresFit):
         check_fitted(self, "update_", "train(images, shapes)")
         iters = self.max_iterations if max_iterations is None else max_iterations
         c, T = np.asarray(c0, float), np.asarray(T0, float)
+        bound = self.clamp * self.model.param_std_
         r, gain, offset = self.residual(grey, c, T)
-        err = float(np.mean(r ** 2))
+        err = _mean_square(r)
         hist_e, hist_c, hist_T = [err], [c], [T]
         for _ in range(iters):
             delta = self.update_ @ r
             for k in (1.0, 0.5, 0.25):
-                c_new, T_new = self._apply(c, T, delta, k)
+                c_new, T_new = self._apply(c, T, delta, k, bound)
                 r_new, g_new, o_new = self.residual(grey, c_new, T_new)
-                err_new = float(np.mean(r_new ** 2))
+                err_new = _mean_square(r_new)
                 if err_new < err:
                     break
             else:

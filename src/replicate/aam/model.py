@@ -305,7 +305,8 @@ class AAM(RequiresFit):
 
     def sample_positions(self, c: np.ndarray, T: np.ndarray) -> np.ndarray:
         """Image positions ``(n_samples, 2)`` of the texture samples for parameters ``c`` placed by ``T``."""
-        local = self._pos0 + np.dot(np.asarray(c).reshape(1, -1), self._posA_flat).reshape(-1, 2)
+        local = np.dot(np.asarray(c).reshape(1, -1), self._posA_flat).reshape(-1, 2)
+        local += self._pos0
         return apply_similarity(T, local)
 
     def residuals(self, grey: np.ndarray, cs: np.ndarray, Ts: np.ndarray) -> np.ndarray:

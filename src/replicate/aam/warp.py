@@ -29,8 +29,8 @@ def to_grey(image: np.ndarray, smoothing: float = 0.0) -> np.ndarray:
 def sample_at(grey: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """Bilinear samples ``(n,)`` of a grey image at ``positions`` ``(n, 2)`` (x, y); the border
     value is repeated outside the image."""
-    pos = positions.astype(np.float32)
-    return cv2.remap(grey, pos[None, :, 0], pos[None, :, 1], cv2.INTER_LINEAR,
+    # one two-channel map: the same samples as separate x and y maps, without copying them out
+    return cv2.remap(grey, positions.astype(np.float32)[None], None, cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REPLICATE)[0]
 
 
