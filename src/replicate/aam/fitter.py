@@ -105,7 +105,8 @@ class AAMFitter(RequiresFit):
     """
 
     #: Displacements used to estimate the derivatives: multiples of each appearance parameter's
-    #: standard deviation, and of the similarity's (scale/rotation, model-frame pixels).
+    #: standard deviation, and of the similarity's (scale/rotation, model-frame pixels); as many
+    #: for every parameter.
     C_STEPS = (-0.5, -0.25, 0.25, 0.5)
     T_STEPS = ((-0.05, -0.02, 0.02, 0.05), (-0.05, -0.02, 0.02, 0.05), (-3, -1, 1, 3), (-3, -1, 1, 3))
     #: Misplacement, as a fraction of the face width, that counts as a failed fit.
@@ -145,40 +146,39 @@ class AAMFitter(RequiresFit):
         """
         m = self.model
         n_c = m.n_params
-        # every displacement of one frame: (parameter index, step) and the displaced (c, T) offsets
-        steps = [(k, st * m.param_std_[k]) for k in range(n_c) for st in self.C_STEPS]
-        steps += [(n_c + j, st) for j, sts in enumerate(self.T_STEPS) for st in sts]
-        index = np.array([k for k, _ in steps])
-        first = np.searchsorted(index, np.arange(n_c + 4))               # each parameter's steps are adjacent
-        size = np.array([st for _, st in steps])
-        num = np.zeros((m.frame_.n_samples, n_c + 4))
+        # each parameter's displacements (one row each): multiples of the appearance parameters'
+        # standard deviations, then the similarity's
+        size = np.vstack([np.outer(m.param_std_, self.C_STEPS), self.T_STEPS])
+        n_steps = size.shape[1]
+        pose = np.zeros((4 * n_steps, 4))
+        pose[np.arange(4 * n_steps), np.repeat(np.arange(4), n_steps)] = size[n_c:].ravel()
+        num = np.zeros((n_c + 4, m.frame_.n_samples))
         errors, displaced = [], []
         for image, pts in zip(images, shapes):
             grey = image if prepared else m.prepare(image)
             enc = m.encode(grey, pts, prepared=True)
             c0, T0 = enc["c"], enc["T"]
-            cs = np.repeat(c0[None], len(steps) + 5, axis=0)
-            Ts = np.repeat(T0[None], len(steps) + 5, axis=0)
-            for row, (k, st) in enumerate(steps, start=1):
-                if k < n_c:
-                    cs[row, k] += st
-                else:
-                    t = np.zeros(4)
-                    t[k - n_c] = st
-                    Ts[row] = compose_similarity(T0, _similarity_step(t))
+            # at c0: the annotated pose, each pose step, and four failed fits
             width = np.ptp(np.asarray(pts)[:, 0])
-            for row, shift in enumerate(((1, 0), (-1, 0), (0, 1), (0, -1)), start=len(steps) + 1):
-                Ts[row, :, 2] += np.multiply(shift, self.FAIL_SHIFT * width)   # a failed fit
-            r = self.model.residuals(grey, cs, Ts)
+            failed = [T0 + np.c_[np.zeros((2, 2)), np.multiply(shift, self.FAIL_SHIFT * width)]
+                      for shift in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+            Ts = np.stack([T0, *(compose_similarity(T0, _similarity_step(t)) for t in pose), *failed])
+            maps = m.sample_maps(np.repeat(c0[None], len(Ts), axis=0), Ts)
+            g = m.sample_textures(grey, maps)
+            r = g[[0, -4, -3, -2, -1]] - m.texture(c0)
             errors.append(float(np.mean(r[0] ** 2)))
-            displaced += list(np.mean(r[len(steps) + 1:] ** 2, axis=1))
-            # least-squares slope of the residual against each parameter's displacement
-            d = r[1:len(steps) + 1]
-            d -= r[0]
-            d *= size[:, None]
-            num += np.add.reduceat(d, first, axis=0).T                   # summed by parameter
-        den = np.bincount(index, weights=size ** 2, minlength=n_c + 4) * len(errors)
-        self.jacobian_ = num / den
+            displaced += list(np.mean(r[1:] ** 2, axis=1))
+            # least-squares slope of the image texture against each parameter's displacement
+            # (the model's texture is linear in c: its slope is taken off after the loop)
+            d = np.empty((n_c + 4, n_steps, m.frame_.n_samples))
+            d[:n_c] = m.stepped_textures(grey, maps[:, 0], T0, size[:n_c])
+            d[n_c:] = g[1:-4].reshape(4, n_steps, -1)
+            d -= g[0]
+            d *= size[..., None]
+            num += d.sum(axis=1)
+        den = (size ** 2).sum(axis=1) * len(errors)
+        self.jacobian_ = np.divide(num.T, den, order="C")
+        self.jacobian_[:, :n_c] -= m._texA.T
         self.update_ = np.linalg.pinv(self.jacobian_)
         self.training_errors_ = np.array(errors)
         self.displaced_errors_ = np.array(displaced)

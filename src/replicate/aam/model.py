@@ -184,7 +184,7 @@ class AAM(RequiresFit):
     """
 
     _fit_call = "fit(images, shapes)"
-    _fitted_private = ("_shape0", "_shapeA", "_tex0", "_texA", "_pos0", "_posA_flat")
+    _fitted_private = ("_shape0", "_shapeA", "_tex0", "_texA", "_pos0", "_posA_flat", "_posA_xy")
 
     def __init__(self, shape_variance: float = 0.98, texture_variance: float = 0.98,
                  combined_variance: float = 0.98, n_pixels: int = 3000, smoothing: float = 1.0):
@@ -299,6 +299,8 @@ class AAM(RequiresFit):
         # (n_params, n_samples * 2): each parameter's sample displacements, flat so that the
         # search's hot path takes one plain dot (np.tensordot's per-call overhead is not free)
         self._posA_flat = np.einsum("sp,kpd->ksd", w, self._shapeA.reshape(len(comps), -1, 2)).reshape(len(comps), -1)
+        # (2, n_params, n_samples): the same, x and y apart (:meth:`stepped_textures`)
+        self._posA_xy = self._posA_flat.reshape(len(comps), -1, 2).transpose(2, 0, 1).copy()
 
     #: Rows of :meth:`residuals` computed at once.
     _RESIDUAL_ROWS = 32
@@ -333,18 +335,77 @@ class AAM(RequiresFit):
         # mapped (237 rows of 3099 samples: 36 ms at once, 21 ms in blocks of 32)
         for i in range(0, len(cs), self._RESIDUAL_ROWS):
             block = slice(i, i + self._RESIDUAL_ROWS)
-            local = self._pos0 + np.dot(cs[block], self._posA_flat).reshape(len(cs[block]), -1, 2)
-            # the x and y planes copied out once: each strided pass below would cost a copy's time
-            x, y = np.ascontiguousarray(local[..., 0]), np.ascontiguousarray(local[..., 1])
-            maps = []
-            for row in Ts[block, :, :, None].transpose(1, 0, 2, 3):       # (rows, 3, 1) per output axis
-                m = x * row[:, 0]
-                m += y * row[:, 1]
-                m += row[:, 2]
-                maps.append(m.astype(np.float32))
-            g = normalise(cv2.remap(grey, *maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))[0]
+            g = self.sample_textures(grey, self.sample_maps(cs[block], Ts[block]))
             np.subtract(g, self.texture(cs[block]), out=out[block])
         return out
+
+    def sample_maps(self, cs: np.ndarray, Ts: np.ndarray) -> np.ndarray:
+        """Image positions of the texture samples for many parameter sets.
+
+        Parameters
+        ----------
+        cs : (n, n_params) ndarray
+        Ts : (n, 2, 3) ndarray
+
+        Returns
+        -------
+        (2, n, n_samples) ndarray
+            The x positions, then the y positions.
+        """
+        local = np.dot(cs, self._posA_flat)
+        # added in place, as a row: broadcasting the (n_samples, 2) offsets over the block's
+        # (rows, n_samples, 2) runs numpy's inner loop over pairs, and costs twice the product
+        local += self._pos0.reshape(-1)
+        local = local.reshape(len(local), -1, 2)
+        # the x and y planes copied out once: each strided pass below would cost a copy's time
+        x, y = np.ascontiguousarray(local[..., 0]), np.ascontiguousarray(local[..., 1])
+        maps = np.empty((2,) + x.shape)
+        for m, row in zip(maps, Ts[:, :, :, None].transpose(1, 0, 2, 3)):   # (rows, 3, 1) per output axis
+            np.multiply(x, row[:, 0], out=m)
+            m += y * row[:, 1]
+            m += row[:, 2]
+        return maps
+
+    def stepped_textures(self, grey: np.ndarray, maps: np.ndarray, T: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        """Normalised image textures with one appearance parameter at a time moved by a step.
+
+        The sample positions are linear in ``c``: moving ``c[k]`` by ``step`` moves them by
+        ``step`` times parameter ``k``'s displacements, turned and scaled by ``T``. A row costs a
+        multiply-add where :meth:`residuals` takes a product with every parameter.
+
+        Parameters
+        ----------
+        grey : (height, width) float32 ndarray
+        maps : (2, n_samples) ndarray
+            The positions at the parameters stepped from (a row of :meth:`sample_maps`).
+        T : (2, 3) ndarray
+            The similarity that placed them.
+        steps : (n_params, n_steps) ndarray
+            The steps of each parameter.
+
+        Returns
+        -------
+        (n_params, n_steps, n_samples) ndarray
+            The textures as :meth:`sample_textures` gives them, before the model's is taken off.
+        """
+        n_c, n_steps = steps.shape
+        n_s = self.frame_.n_samples
+        moves = np.dot(T[:, :2], self._posA_xy.reshape(2, -1)).reshape(2, n_c, n_s)
+        out = np.empty((n_c, n_steps, n_s))
+        per = max(1, self._RESIDUAL_ROWS // n_steps)                        # parameters a block
+        for k in range(0, n_c, per):
+            block = slice(k, k + per)
+            stepped = moves[:, block, None, :] * steps[None, block, :, None]  # (2, per, n_steps, n_samples)
+            stepped += maps[:, None, None, :]
+            out[block] = self.sample_textures(grey, stepped.reshape(2, -1, n_s)).reshape(-1, n_steps, n_s)
+        return out
+
+    @staticmethod
+    def sample_textures(grey: np.ndarray, maps: np.ndarray) -> np.ndarray:
+        """The normalised textures ``(n, n_samples)`` of ``grey`` at ``maps`` ``(2, n, n_samples)``
+        (:meth:`sample_maps`)."""
+        return normalise(cv2.remap(grey, maps[0].astype(np.float32), maps[1].astype(np.float32),
+                                   cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))[0]
 
     def model_shape(self, c: np.ndarray) -> np.ndarray:
         """Model-frame shape(s) of appearance parameters ``c`` ``(..., n_params)``: ``(..., n_points, 2)``."""
