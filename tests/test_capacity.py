@@ -89,7 +89,17 @@ def test_too_few_annotated_frames_fall_back_to_the_defaults_with_a_note(face):
     cap = fitter.model.capacity_
     assert cap["how"] == "default" and cap["settings"] == DEFAULTS
     assert f"at least {MIN_FRAMES} are needed" in cap["note"]
-    assert "AAM capacity default" in describe(cap)
+    assert "AAM capacity default" in describe(fitter.model)
+
+
+def test_the_description_gives_the_built_models_parameter_count(face):
+    """One count: that of the model that tracks (built on every annotated frame), not the
+    candidate's built on the frames not held out (at the same variances it may keep fewer modes)."""
+    frames, shapes = face
+    model = build_model(frames, shapes).model
+    text = describe(model)
+    assert model.capacity_["how"] == "validated"
+    assert f"({model.n_params} parameters)" in text and text.count("parameters") == 1
 
 
 def test_explicit_settings_override_and_skip_validation(face):

@@ -118,7 +118,7 @@ def _track(args, annotations):
     fitter, tracked, fps = pipeline.track_video(args.video, annotations, progress=not args.quiet,
                                                 index_base=args.index_base)
     report = {**pipeline.tracking_report(tracked), "capacity": fitter.model.capacity_}
-    _log(args, describe(fitter.model.capacity_))
+    _log(args, describe(fitter.model))
     _warn(report["warning"])
     return fitter, tracked, fps, report
 

@@ -65,7 +65,8 @@ class CapacityResult:
         The chosen :class:`AAM` settings (``shape_variance``, ``texture_variance``,
         ``combined_variance``, ``n_pixels``).
     curve : list of dict
-        One row per candidate tried, in order: its settings, ``shape_modes``, ``n_params``,
+        One row per candidate tried, in order: its settings, ``shape_modes`` and ``n_params`` (of
+        the model built on the frames not held out),
         ``error_mean``, ``error_p95``, ``error_max`` (fractions of the inter-ocular distance),
         ``floor_mean`` (the shape model's own reconstruction of the held-out landmarks),
         ``cost`` (work per search iteration relative to the default's) and ``within_budget``.
@@ -234,16 +235,20 @@ def select_capacity(images, shapes, names=None, progress: bool = False) -> Capac
     return CapacityResult(settings, curve, n_train=int((~held).sum()), n_heldout=int(held.sum()))
 
 
-def describe(capacity: dict) -> str:
-    """One sentence on a model's ``capacity_`` (see :func:`replicate.aam.build_from_annotations`)."""
+def describe(model: AAM) -> str:
+    """One sentence on how ``model``'s capacity was chosen (its ``capacity_``, see
+    :func:`replicate.aam.build_from_annotations`), with its own parameter count: a candidate's
+    in :attr:`CapacityResult.curve` is that of the model built on the frames not held out."""
+    capacity = model.capacity_
     st = capacity["settings"]
     text = (f"shape {st['shape_variance']:.1%}, texture {st['texture_variance']:.1%} and combined "
-            f"{st['combined_variance']:.1%} of the variance, {st['n_pixels']} texture samples")
+            f"{st['combined_variance']:.1%} of the variance, {st['n_pixels']} texture samples "
+            f"({model.n_params} parameters)")
     if capacity["how"] != "validated":
         return f"AAM capacity {capacity['how']} ({capacity['note']}): {text}"
     rows = capacity["curve"]
     chosen, default = rows[curve_row(rows, st)], rows[curve_row(rows, DEFAULTS)]
     return (f"AAM capacity validated on {capacity['n_heldout']} of {capacity['n_train'] + capacity['n_heldout']} "
-            f"annotated frames over {len(rows)} settings: {text} ({chosen['n_params']} parameters); "
+            f"annotated frames over {len(rows)} settings: {text}; "
             f"held-out point error {chosen['error_mean']:.2%} of the inter-ocular distance "
             f"(the defaults': {default['error_mean']:.2%}; the shape model's floor: {chosen['floor_mean']:.2%})")
