@@ -38,6 +38,12 @@ def _mean_square(r: np.ndarray) -> float:
     return float(np.square(r).sum() / r.size)
 
 
+def _weighted(steps: np.ndarray, textures: np.ndarray, base: np.ndarray) -> np.ndarray:
+    """``Σ_j steps[k, j] (textures[k, j] - base)`` for each ``k``: ``(n, n_samples)`` from steps
+    ``(n, n_steps)``, textures ``(n, n_steps, n_samples)`` and ``base`` ``(n_samples,)``."""
+    return np.matmul(steps[:, None, :], textures)[:, 0] - steps.sum(axis=1)[:, None] * base
+
+
 def _similarity_step(t: np.ndarray) -> np.ndarray:
     da, db, dx, dy = t
     return np.array([[1 + da, -db, dx], [db, 1 + da, dy]])
@@ -163,19 +169,15 @@ class AAMFitter(RequiresFit):
             failed = [T0 + np.c_[np.zeros((2, 2)), np.multiply(shift, self.FAIL_SHIFT * width)]
                       for shift in ((1, 0), (-1, 0), (0, 1), (0, -1))]
             Ts = np.stack([T0, *(compose_similarity(T0, _similarity_step(t)) for t in pose), *failed])
-            maps = m.sample_maps(np.repeat(c0[None], len(Ts), axis=0), Ts)
+            maps = m.sample_maps(c0, Ts)
             g = m.sample_textures(grey, maps)
             r = g[[0, -4, -3, -2, -1]] - m.texture(c0)
             errors.append(float(np.mean(r[0] ** 2)))
             displaced += list(np.mean(r[1:] ** 2, axis=1))
             # least-squares slope of the image texture against each parameter's displacement
             # (the model's texture is linear in c: its slope is taken off after the loop)
-            d = np.empty((n_c + 4, n_steps, m.frame_.n_samples))
-            d[:n_c] = m.stepped_textures(grey, maps[:, 0], T0, size[:n_c])
-            d[n_c:] = g[1:-4].reshape(4, n_steps, -1)
-            d -= g[0]
-            d *= size[..., None]
-            num += d.sum(axis=1)
+            num[:n_c] += _weighted(size[:n_c], m.stepped_textures(grey, maps[:, 0], T0, size[:n_c]), g[0])
+            num[n_c:] += _weighted(size[n_c:], g[1:-4].reshape(4, n_steps, -1), g[0])
         den = (size ** 2).sum(axis=1) * len(errors)
         self.jacobian_ = np.divide(num.T, den, order="C")
         self.jacobian_[:, :n_c] -= m._texA.T

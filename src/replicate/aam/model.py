@@ -302,8 +302,9 @@ class AAM(RequiresFit):
         # (2, n_params, n_samples): the same, x and y apart (:meth:`stepped_textures`)
         self._posA_xy = self._posA_flat.reshape(len(comps), -1, 2).transpose(2, 0, 1).copy()
 
-    #: Rows of :meth:`residuals` computed at once.
-    _RESIDUAL_ROWS = 32
+    #: Rows of :meth:`stepped_textures` sampled at once: their intermediates stay in the cache and
+    #: in memory already mapped (237 rows of 3099 samples: 36 ms at once, 21 ms in blocks of 32).
+    _BLOCK_ROWS = 32
 
     def sample_positions(self, c: np.ndarray, T: np.ndarray) -> np.ndarray:
         """Image positions ``(n_samples, 2)`` of the texture samples for parameters ``c`` placed by ``T``."""
@@ -311,56 +312,23 @@ class AAM(RequiresFit):
         local += self._pos0
         return apply_similarity(T, local)
 
-    def residuals(self, grey: np.ndarray, cs: np.ndarray, Ts: np.ndarray) -> np.ndarray:
-        """Normalised image textures minus the model's textures, for many parameter sets at once.
+    def sample_maps(self, c: np.ndarray, Ts: np.ndarray) -> np.ndarray:
+        """Image positions of the texture samples for parameters ``c`` placed by each of several
+        similarities.
 
         Parameters
         ----------
-        grey : (height, width) float32 ndarray
-            The frame as :meth:`prepare` returns it.
-        cs : (n, n_params) ndarray
-            Appearance parameters.
-        Ts : (n, 2, 3) ndarray
-            Similarities placing each in the image.
-
-        Returns
-        -------
-        (n, n_samples) ndarray
-            Each row the texture sampled at ``(cs[i], Ts[i])`` (one remap call for all), normalised
-            to zero mean and unit variance, minus :meth:`texture` of ``cs[i]``.
-        """
-        cs = cs.reshape(len(cs), -1)
-        out = np.empty((len(cs), self.frame_.n_samples))
-        # a block of rows at a time: its intermediates stay in the cache and in memory already
-        # mapped (237 rows of 3099 samples: 36 ms at once, 21 ms in blocks of 32)
-        for i in range(0, len(cs), self._RESIDUAL_ROWS):
-            block = slice(i, i + self._RESIDUAL_ROWS)
-            g = self.sample_textures(grey, self.sample_maps(cs[block], Ts[block]))
-            np.subtract(g, self.texture(cs[block]), out=out[block])
-        return out
-
-    def sample_maps(self, cs: np.ndarray, Ts: np.ndarray) -> np.ndarray:
-        """Image positions of the texture samples for many parameter sets.
-
-        Parameters
-        ----------
-        cs : (n, n_params) ndarray
+        c : (n_params,) ndarray
         Ts : (n, 2, 3) ndarray
 
         Returns
         -------
         (2, n, n_samples) ndarray
-            The x positions, then the y positions.
+            The x positions, then the y positions (:meth:`sample_textures`).
         """
-        local = np.dot(cs, self._posA_flat)
-        # added in place, as a row: broadcasting the (n_samples, 2) offsets over the block's
-        # (rows, n_samples, 2) runs numpy's inner loop over pairs, and costs twice the product
-        local += self._pos0.reshape(-1)
-        local = local.reshape(len(local), -1, 2)
-        # the x and y planes copied out once: each strided pass below would cost a copy's time
-        x, y = np.ascontiguousarray(local[..., 0]), np.ascontiguousarray(local[..., 1])
-        maps = np.empty((2,) + x.shape)
-        for m, row in zip(maps, Ts[:, :, :, None].transpose(1, 0, 2, 3)):   # (rows, 3, 1) per output axis
+        x, y = (np.dot(np.asarray(c).reshape(1, -1), self._posA_flat).reshape(-1, 2) + self._pos0).T
+        maps = np.empty((2, len(Ts), len(x)))
+        for m, row in zip(maps, Ts[:, :, :, None].transpose(1, 0, 2, 3)):   # (n, 3, 1) per output axis
             np.multiply(x, row[:, 0], out=m)
             m += y * row[:, 1]
             m += row[:, 2]
@@ -370,12 +338,13 @@ class AAM(RequiresFit):
         """Normalised image textures with one appearance parameter at a time moved by a step.
 
         The sample positions are linear in ``c``: moving ``c[k]`` by ``step`` moves them by
-        ``step`` times parameter ``k``'s displacements, turned and scaled by ``T``. A row costs a
-        multiply-add where :meth:`residuals` takes a product with every parameter.
+        ``step`` times parameter ``k``'s displacements, turned and scaled by ``T``; a row costs a
+        multiply-add, not a product with every parameter.
 
         Parameters
         ----------
         grey : (height, width) float32 ndarray
+            The frame as :meth:`prepare` returns it.
         maps : (2, n_samples) ndarray
             The positions at the parameters stepped from (a row of :meth:`sample_maps`).
         T : (2, 3) ndarray
@@ -386,25 +355,26 @@ class AAM(RequiresFit):
         Returns
         -------
         (n_params, n_steps, n_samples) ndarray
-            The textures as :meth:`sample_textures` gives them, before the model's is taken off.
+            The textures as :meth:`sample_textures` gives them.
         """
         n_c, n_steps = steps.shape
         n_s = self.frame_.n_samples
         moves = np.dot(T[:, :2], self._posA_xy.reshape(2, -1)).reshape(2, n_c, n_s)
         out = np.empty((n_c, n_steps, n_s))
-        per = max(1, self._RESIDUAL_ROWS // n_steps)                        # parameters a block
+        per = max(1, self._BLOCK_ROWS // n_steps)                           # parameters a block
         for k in range(0, n_c, per):
             block = slice(k, k + per)
             stepped = moves[:, block, None, :] * steps[None, block, :, None]  # (2, per, n_steps, n_samples)
-            stepped += maps[:, None, None, :]
-            out[block] = self.sample_textures(grey, stepped.reshape(2, -1, n_s)).reshape(-1, n_steps, n_s)
+            # the float32 maps remap takes, added into directly
+            at = np.add(stepped, maps[:, None, None, :], dtype=np.float64, out=np.empty(stepped.shape, np.float32))
+            out[block] = self.sample_textures(grey, at.reshape(2, -1, n_s)).reshape(-1, n_steps, n_s)
         return out
 
     @staticmethod
     def sample_textures(grey: np.ndarray, maps: np.ndarray) -> np.ndarray:
-        """The normalised textures ``(n, n_samples)`` of ``grey`` at ``maps`` ``(2, n, n_samples)``
-        (:meth:`sample_maps`)."""
-        return normalise(cv2.remap(grey, maps[0].astype(np.float32), maps[1].astype(np.float32),
+        """The textures ``(n, n_samples)`` of ``grey`` (as :meth:`prepare` returns it) at ``maps``
+        ``(2, n, n_samples)`` (:meth:`sample_maps`), each normalised to zero mean and unit variance."""
+        return normalise(cv2.remap(grey, maps[0].astype(np.float32, copy=False), maps[1].astype(np.float32, copy=False),
                                    cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))[0]
 
     def model_shape(self, c: np.ndarray) -> np.ndarray:
