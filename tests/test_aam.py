@@ -7,7 +7,7 @@ import pytest
 from data_synth.generate import render_sequence
 from replicate.aam import AAM, AAMFitter, AAMTracker, build_from_annotations
 from replicate.aam.evaluate import encode_video, landmark_errors, longest_run, mode_correlations
-from replicate.landmarks import write_pts
+from replicate.landmarks import read_annotation_folder, write_pts
 from replicate.mesh import triangulate, warp_mesh
 from replicate.procrustes import (align_similarity, apply_similarity, compose_similarity,
                                   generalised_procrustes, invert_similarity)
@@ -88,6 +88,33 @@ def test_model_dimensions_and_training_projection(trained):
     # encoding a training frame and rebuilding its shape lands close to its annotation
     c = m.training_params_[0]
     assert np.abs(c / m.param_std_).max() < 6
+
+
+def test_training_gives_the_finite_differences_of_the_search_residual(trained, clip):
+    """The update is learned from each parameter's samples moved along its displacement and the
+    model texture's own slope; the same slopes as differencing the residual the search computes."""
+    m = trained.model
+    index, shapes = read_annotation_folder(clip / "annotations")
+    frames = [m.prepare(f) for f in VideoReader(clip / "video.mp4").read(index[:2])]
+    shapes = shapes[:2]
+    fitter = AAMFitter(m).train(frames, shapes, prepared=True)
+    n_c = m.n_params
+    J = np.zeros((m.frame_.n_samples, n_c + 4))
+    for grey, pts in zip(frames, shapes):
+        enc = m.encode(grey, pts, prepared=True)
+        r0 = fitter.residual(grey, enc["c"], enc["T"])[0]
+        for k in range(n_c + 4):
+            sizes = (np.multiply(AAMFitter.C_STEPS, m.param_std_[k]) if k < n_c else AAMFitter.T_STEPS[k - n_c])
+            for st in sizes:
+                c, T = enc["c"].copy(), enc["T"]
+                if k < n_c:
+                    c[k] += st
+                else:
+                    t = np.zeros(4)
+                    t[k - n_c] = st
+                    T = compose_similarity(T, np.array([[1 + t[0], -t[1], t[2]], [t[1], 1 + t[0], t[3]]]))
+                J[:, k] += st * (fitter.residual(grey, c, T)[0] - r0) / (np.square(sizes).sum() * len(frames))
+    assert np.linalg.norm(fitter.jacobian_ - J) < 1e-9 * np.linalg.norm(J)
 
 
 def test_synthesise_then_fit_recovers_known_parameters(clip):

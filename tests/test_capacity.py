@@ -4,8 +4,10 @@ import cv2
 import numpy as np
 import pytest
 
-from replicate.aam import build_from_annotations
+from replicate.aam import AAM, AAMFitter, build_from_annotations
+from replicate.aam import capacity
 from replicate.aam.build import build_model
+from replicate.aam.model import TrainingFrames
 from replicate.aam.capacity import DEFAULTS, MIN_FRAMES, describe, select_capacity, shape_floor
 from replicate.landmarks import write_pts
 from replicate.mesh import triangulate, warp_mesh
@@ -76,6 +78,41 @@ def test_on_noise_free_annotations_the_choice_beats_the_defaults_held_out(face):
     assert result.chosen["error_mean"] < result.default["error_mean"]
     # the defaults' shape model cannot represent the held-out landmarks as well as the chosen one
     assert result.chosen["floor_mean"] < result.default["floor_mean"]
+
+
+def test_candidates_beyond_the_budget_are_not_fitted_and_could_not_win(face, monkeypatch):
+    """Fitting every candidate, as before the budget let them be skipped, chooses the same and
+    gives the same rows for the candidates within it."""
+    frames, shapes = face
+    result = select_capacity(frames, shapes)
+    evaluate = capacity._evaluate
+    monkeypatch.setattr(capacity, "_evaluate", lambda settings, train, heldout, budget=None:
+                        evaluate(settings, train, heldout))
+    every = select_capacity(frames, shapes)
+    assert result.settings == every.settings
+    assert any(not r["within_budget"] for r in result.curve)
+    for skipped, fitted in zip(result.curve, every.curve):
+        if skipped["within_budget"]:
+            assert skipped == fitted
+        else:
+            assert skipped["error_mean"] is None and fitted["error_mean"] is not None
+            assert {k: v for k, v in skipped.items() if not k.startswith("error_")} == \
+                   {k: v for k, v in fitted.items() if not k.startswith("error_")}
+
+
+def test_a_candidate_on_the_shared_frames_is_the_model_built_alone(face):
+    """The Procrustes alignment, the samples and the full decompositions are computed once for
+    every candidate; truncating them gives the model, and the fitter, built from scratch."""
+    frames, shapes = face
+    shared = TrainingFrames(frames, shapes)
+    for settings in ({**DEFAULTS, "shape_variance": 0.95, "combined_variance": 0.95}, {**DEFAULTS, "n_pixels": 1500}):
+        a = AAMFitter(AAM(**settings).fit_frames(shared)).train(shared.grey, shared.shapes, prepared=True)
+        b = AAMFitter(AAM(**settings).fit(frames, shapes)).train(frames, shapes)
+        for name in ("mean_shape_", "training_params_", "colour_A_"):
+            np.testing.assert_array_equal(getattr(a.model, name), getattr(b.model, name))
+        for pca in ("shape_pca_", "texture_pca_", "combined_pca_"):
+            np.testing.assert_array_equal(getattr(a.model, pca).components_, getattr(b.model, pca).components_)
+        np.testing.assert_array_equal(a.update_, b.update_)
 
 
 def test_the_choice_is_deterministic(face):

@@ -70,3 +70,14 @@ def test_round_trip_arrays():
     again = PCA.from_arrays(pca.to_arrays("s_"), "s_")
     np.testing.assert_array_equal(again.components_, pca.components_)
     assert again.total_variance_ == pca.total_variance_
+
+
+@pytest.mark.parametrize("n, d", [(200, 6), (10, 50)])
+def test_a_truncated_model_is_the_one_fitted_with_fewer_modes(n, d):
+    X = data(n, d)
+    full = PCA(None).fit(X)
+    for keep in (0.9, 0.99, 2):
+        alone, cut = PCA(keep).fit(X), full.truncated(keep)
+        np.testing.assert_array_equal(cut.components_, alone.components_)
+        np.testing.assert_array_equal(cut.variances_, alone.variances_)
+        assert cut.total_variance_ == alone.total_variance_

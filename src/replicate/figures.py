@@ -292,8 +292,9 @@ def capacity_curves(capacities: dict):
     Returns
     -------
     matplotlib.figure.Figure
-        One panel per model: every setting tried (filled within the speed budget, hollow beyond
-        it), the shape model's own floor for each (grey), the defaults ringed, the choice starred.
+        One panel per model: every setting fitted (those beyond the speed budget are not), the
+        shape model's own floor for every setting tried (grey), the defaults ringed, the choice
+        starred.
     """
     import matplotlib.pyplot as plt
 
@@ -304,10 +305,9 @@ def capacity_curves(capacities: dict):
     for a, (name, cap) in zip(axes[0], shown.items()):
         rows = cap["curve"]
         x = np.array([r["n_params"] for r in rows])
-        err = 100 * np.array([r["error_mean"] for r in rows])
-        ok = np.array([r["within_budget"] for r in rows])
+        err = 100 * np.array([np.nan if r["error_mean"] is None else r["error_mean"] for r in rows])
+        ok = ~np.isnan(err)
         a.scatter(x[ok], err[ok], color="C0", label="within budget")
-        a.scatter(x[~ok], err[~ok], facecolors="none", edgecolors="C0", label="too slow")
         a.scatter(x, 100 * np.array([r["floor_mean"] for r in rows]), color="0.6", marker="_", s=80,
                   label="shape model's floor")
         d, c = curve_row(rows, DEFAULTS), curve_row(rows, cap["settings"])

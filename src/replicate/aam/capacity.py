@@ -67,7 +67,8 @@ class CapacityResult:
     curve : list of dict
         One row per candidate tried, in order: its settings, ``shape_modes`` and ``n_params`` (of
         the model built on the frames not held out),
-        ``error_mean``, ``error_p95``, ``error_max`` (fractions of the inter-ocular distance),
+        ``error_mean``, ``error_p95``, ``error_max`` (fractions of the inter-ocular distance;
+        None beyond the budget, where the candidate is not fitted),
         ``floor_mean`` (the shape model's own reconstruction of the held-out landmarks),
         ``cost`` (work per search iteration relative to the default's) and ``within_budget``.
     n_train, n_heldout : int
@@ -136,21 +137,26 @@ def _displaced_starts(model: AAM, shapes: np.ndarray) -> list[np.ndarray]:
     return starts
 
 
-def _evaluate(settings: dict, train: TrainingFrames, heldout) -> dict:
+def _evaluate(settings: dict, train: TrainingFrames, heldout, budget: float | None = None) -> dict:
     """Build with ``settings`` on ``train``, fit ``heldout`` (grey frames as :meth:`AAM.prepare`
-    returns them, shapes) from displaced starts."""
+    returns them, shapes) from displaced starts; a model whose work per search iteration exceeds
+    ``budget`` cannot be chosen, and is not fitted (its errors are None)."""
     model = AAM(**settings).fit_frames(train, colour=False)
+    h_grey, h_shapes = heldout
+    row = {**settings, "shape_modes": model.shape_pca_.n_components_, "n_params": model.n_params,
+           "error_mean": None, "error_p95": None, "error_max": None,
+           "floor_mean": float(shape_floor(model, h_shapes).mean()),
+           "work": float(model.frame_.n_samples * (model.n_params + SEARCH_OVERHEAD))}
+    if budget is not None and row["work"] > budget:
+        return row
     n = len(train.shapes)
     pick = np.unique(np.linspace(0, n - 1, min(TRAIN_FRAMES, n)).round().astype(int))
     fitter = AAMFitter(model).train([train.grey[i] for i in pick], train.shapes[pick], prepared=True)
-    h_grey, h_shapes = heldout
     fitted = [fitter.search(grey, np.zeros(model.n_params), T0).shape
               for grey, T0 in zip(h_grey, _displaced_starts(model, h_shapes))]
     err = landmark_errors(np.stack(fitted), h_shapes)
-    return {**settings, "shape_modes": model.shape_pca_.n_components_, "n_params": model.n_params,
-            "error_mean": float(err.mean()), "error_p95": float(np.percentile(err, 95)),
-            "error_max": float(err.max()), "floor_mean": float(shape_floor(model, h_shapes).mean()),
-            "work": float(model.frame_.n_samples * (model.n_params + SEARCH_OVERHEAD))}
+    return {**row, "error_mean": float(err.mean()), "error_p95": float(np.percentile(err, 95)),
+            "error_max": float(err.max())}
 
 
 def select_capacity(images, shapes, names=None, progress: bool = False) -> CapacityResult:
@@ -164,8 +170,8 @@ def select_capacity(images, shapes, names=None, progress: bool = False) -> Capac
     together), :data:`TEXTURE_LEVELS`, :data:`COMBINED_LEVELS` and :data:`PIXELS`, each step
     keeping the lowest mean error among the
     candidates whose work per search iteration (texture samples × (parameters +
-    :data:`SEARCH_OVERHEAD`)) is within :data:`COST_BUDGET` of the default's; a
-    candidate replaces the setting of the step before only if its mean error is lower by more
+    :data:`SEARCH_OVERHEAD`)) is within :data:`COST_BUDGET` of the default's (the others cannot
+    be chosen, and are built but not fitted); a candidate replaces the setting of the step before only if its mean error is lower by more
     than :data:`MARGIN`. Work is counted, not timed, so that the choice is the same on every
     machine and run.
 
@@ -205,7 +211,9 @@ def select_capacity(images, shapes, names=None, progress: bool = False) -> Capac
     def run(settings):
         key = tuple(settings[k] for k in DEFAULTS)
         if key not in rows:
-            rows[key] = _evaluate(settings, train, heldout)
+            # the defaults first: their work sets the budget
+            budget = None if settings == DEFAULTS else COST_BUDGET * run(DEFAULTS)["work"]
+            rows[key] = _evaluate(settings, train, heldout, budget)
         return rows[key]
 
     def best(incumbent, candidates):

@@ -298,7 +298,7 @@ class AAM(RequiresFit):
         self._pos0 = w @ self._shape0.reshape(-1, 2)
         # (n_params, n_samples * 2): each parameter's sample displacements, flat so that the
         # search's hot path takes one plain dot (np.tensordot's per-call overhead is not free)
-        self._posA_flat = np.einsum("sp,kpd->ksd", w, self._shapeA.reshape(len(comps), -1, 2)).reshape(len(comps), -1)
+        self._posA_flat = np.matmul(w, self._shapeA.reshape(len(comps), -1, 2)).reshape(len(comps), -1)
         # (2, n_params, n_samples): the same, x and y apart (:meth:`stepped_textures`)
         self._posA_xy = self._posA_flat.reshape(len(comps), -1, 2).transpose(2, 0, 1).copy()
 
