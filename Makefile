@@ -9,7 +9,8 @@
 #   make clean   remove _build/        make distclean   also remove data/ and .venv/
 #
 # Overridable: SEED (1), SEED2 (2, the second take), SIZE (320x240), FRAMES (empty: the generator's default length),
-# PYTHON (python3, used only to create the venv), PYTEST_ARGS, TEST_WORKERS (the cores: pytest processes).
+# PYTHON (python3, used only to create the venv), PYTEST_ARGS, TEST_WORKERS (the cores: pytest processes),
+# WORKDIR (make expected: where the runs are kept).
 
 SHELL  := /bin/bash
 PYTHON ?= python3
@@ -133,9 +134,11 @@ test: venv
 test-all: venv
 	@$(call timed,test-all,$(PYTEST) $(PYTEST_ARGS))
 
-# record tests/expected/table1.json: the reference run and its perturbation ensemble (explain the change in its commit)
+# record tests/expected/table1.json: the reference run and its ensemble of whole runs with other arithmetic
+# (tests/table_run.py; an hour and more on two cores; --workdir keeps the runs, and a rerun resumes)
+# (explain the change in its commit)
 expected: venv
-	@$(call timed,expected,$(PY) tests/table_run.py)
+	@$(call timed,expected,$(PY) tests/table_run.py $(if $(WORKDIR),--workdir $(WORKDIR)))
 
 bench: venv
 	@shopt -s nullglob; scripts=(bench/*.py); \

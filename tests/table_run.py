@@ -12,10 +12,11 @@ in the dialog's overlaps), and cells no seed moves (the training's own junction 
 spread) move only that way. The ensemble (:data:`ENSEMBLE`):
 
 - the whole run (rendering, tracking, fitting, scoring) with other code paths of numpy, OpenBLAS
-  and OpenCV (pre-AVX2 ones, each alone and numpy's with OpenBLAS's), and with two BLAS threads:
-  the arithmetic of other CPUs. Of these only numpy's and OpenCV's move the tracked trajectory
-  here, so three more whole runs move the annotations by 1e-3 px (the last digit their files
-  keep), which changes the AAM, and so every tracked frame, in its last bits;
+  and OpenCV (pre-AVX2 ones, alone and together), and with two BLAS threads:
+  the arithmetic of other CPUs. numpy's and OpenCV's change the rendered videos' pixels here,
+  as another machine's rendering may, and OpenBLAS's change little; three more whole runs move
+  the annotations by 1e-3 px (the last digit their files keep), which changes the AAM, and so
+  every tracked frame, in its last bits;
 - the tracked trajectories plus Gaussian noise of 1e-6 of each dimension's standard deviation,
   three draws, evaluated again: what moves with the segmentation alone.
 
@@ -26,8 +27,9 @@ member is also checked against a table whose spread it took no part in, as a new
 
 It also holds every claim's verdict (:func:`replicate.findings.findings`) on the reference run,
 with its margin's spread over the same runs and the verdict across machines, which adds that
-spread to the margin's error (:func:`replicate.findings.across_machines`), and every member's
-own verdicts (``ensemble_verdicts``).
+spread to the margin's error (:func:`replicate.findings.across_machines`) and is inconclusive
+where any run of the ensemble on its own says the opposite, and every member's own verdicts
+(``ensemble_verdicts``).
 
     python tests/table_run.py [--workdir DIR]     # (make expected) record tests/expected/table1.json
 """
@@ -55,7 +57,9 @@ ENSEMBLE = (("pre-AVX2 numpy and OpenBLAS", {"NPY_DISABLE_CPU_FEATURES": _NO_AVX
             ("numpy without AVX2", {"NPY_DISABLE_CPU_FEATURES": _NO_AVX2_NUMPY}),
             ("OpenBLAS's Sandy Bridge kernels", {"OPENBLAS_CORETYPE": "Sandybridge"}),
             ("OpenCV without AVX2 and FMA", {"OPENCV_CPU_DISABLE": "AVX2,FMA3"}),
-            *((f"annotations moved by 1e-3 px, draw {k}", {ANNOTATION_DRAW: str(k)}) for k in range(3)))
+            *((f"annotations moved by 1e-3 px, draw {k}", {ANNOTATION_DRAW: str(k)}) for k in range(3)),
+            ("OpenCV on SSE4 only", {"OPENCV_CPU_DISABLE": "AVX,AVX2,FMA3,FP16,AVX_VNNI"}),
+            ("numpy and OpenCV without AVX2", {"NPY_DISABLE_CPU_FEATURES": _NO_AVX2_NUMPY, "OPENCV_CPU_DISABLE": "AVX2,FMA3"}))
 #: Draws of the trajectory-noise members, and the noise's size against each dimension's spread.
 NOISE_DRAWS, NOISE = 3, 1e-6
 
@@ -197,16 +201,22 @@ def record(workdir: Path) -> dict:
             held = recorded([m for m in machines if m != name])
             devs = [(s, d) for s in ref for d in deviations(held[s], tables[name][s])]
             s, worst = max(devs, key=lambda sd: sd[1].z)
-            check[name] = {"largest_z": worst.z, "cell": f"{s} {worst.cell}", "failing": sum(not d.ok for _, d in devs)}
+            check[name] = {"largest_z": worst.z, "cell": f"{s} {worst.cell}",
+                           "failing": [f"{s} {d.cell}" for s, d in devs if not d.ok]}
             print(f"[expected] {name}: largest deviation {worst.z:.2f} standard errors ({s} {worst.cell}), "
-                  f"{check[name]['failing']} cells beyond {Z_TOLERANCE}", file=sys.stderr)
+                  f"{len(check[name]['failing'])} cells beyond {Z_TOLERANCE}", file=sys.stderr)
     found = {name: verdicts(members[name]) for name in machines}
+    opposite = {"holds": "fails", "fails": "holds", "inconclusive": None}
     claims = {}
     for s, per_claim in found["reference"].items():
         claims[s] = {}
         for k, f in per_claim.items():
             spread = float(np.std([found[m][s][k].margin for m in machines if k in found[m][s]], ddof=1))
-            claims[s][k] = {**f.to_dict(), "spread": spread, "across_machines": across_machines(f, spread)}
+            robust = across_machines(f, spread)
+            # conclusive only where no run of the ensemble, on its own, says the opposite
+            if any(found[m][s][k].verdict == opposite[robust] for m in machines if k in found[m][s]):
+                robust = "inconclusive"
+            claims[s][k] = {**f.to_dict(), "spread": spread, "across_machines": robust}
     ensemble = {name: {s: {k: f.verdict for k, f in v.items()} for s, v in verdicts(members[name]).items()}
                 for name in members if name != "reference"}
     return {"cells": cells, "verdicts": claims, "ensemble_verdicts": ensemble, "ensemble_check": check,
