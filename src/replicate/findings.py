@@ -185,8 +185,8 @@ def _band(values, ses, bounds: tuple[float, float], names: list[str], z: float) 
         i = int(np.argmin(np.where(np.array(verdicts) == "fails", margins, np.inf)))
         overall = "fails"
     else:
-        with np.errstate(divide="ignore"):
-            zs = np.where(ses > 0, margins / np.where(ses > 0, ses, 1), np.sign(margins) * np.inf)
+        # without error a part is as conclusive as can be, in its margin's direction
+        zs = np.where(ses > 0, margins / np.where(ses > 0, ses, 1), np.where(margins < 0, -np.inf, np.inf))
         i = int(np.argmin(zs))
         overall = "holds" if all(v == "holds" for v in verdicts) else "inconclusive"
     return float(margins[i]), float(ses[i]), overall, names[i]
