@@ -20,6 +20,7 @@ def test_a_cell_moved_by_one_standard_error_passes_and_by_six_fails():
     assert got["a"].ok and got["a"].z == pytest.approx(1)
     assert not got["b"].ok and got["b"].z == pytest.approx(6)
     assert got["a"].tolerance == pytest.approx(Z_TOLERANCE * np.sqrt(2) * se)
+    assert not deviations(rec, now, z=0.5)[0].ok                        # the factor given is the one applied
 
 
 def test_the_ensemble_spread_widens_the_tolerance_of_a_cell_no_seed_moves():

@@ -253,17 +253,19 @@ def combine(counts: list[str]) -> dict[str, int]:
 
 @dataclass(frozen=True)
 class Deviation:
-    """One cell of a recorded table against a new one: ``z`` standard errors apart (None: absent)."""
+    """One cell of a recorded table against a new one: ``z`` standard errors apart (None: absent),
+    where at most ``limit`` pass, ``tolerance`` in the cell's own units."""
 
     cell: str
     recorded: float | None
     now: float | None
     z: float
+    limit: float
     tolerance: float
 
     @property
     def ok(self) -> bool:
-        return self.recorded is not None and self.now is not None and self.z <= Z_TOLERANCE
+        return self.recorded is not None and self.now is not None and self.z <= self.limit
 
 
 def deviations(recorded: dict[str, dict], now: dict[str, Estimate], z: float = Z_TOLERANCE) -> list[Deviation]:
@@ -294,11 +296,11 @@ def deviations(recorded: dict[str, dict], now: dict[str, Estimate], z: float = Z
     for cell in sorted(set(recorded) | set(now)):
         r, n = recorded.get(cell), now.get(cell)
         if r is None or n is None:
-            out.append(Deviation(cell, None if r is None else r["mean"], None if n is None else n.mean, np.inf, 0.0))
+            out.append(Deviation(cell, None if r is None else r["mean"], None if n is None else n.mean, np.inf, z, 0.0))
             continue
         scale = np.sqrt(r["se"] ** 2 + n.se ** 2 + 2 * r.get("spread", 0.0) ** 2)
         diff = abs(n.mean - r["mean"])
         if scale == 0:
             scale = 1e-9 * max(1.0, abs(r["mean"])) / z
-        out.append(Deviation(cell, r["mean"], n.mean, float(diff / scale), float(z * scale)))
+        out.append(Deviation(cell, r["mean"], n.mean, float(diff / scale), z, float(z * scale)))
     return out
