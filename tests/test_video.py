@@ -25,6 +25,30 @@ def test_write_read_round_trip(tmp_path):
     assert video_info(path) == {"frames": 20, "fps": 25.0, "width": 64, "height": 48}
 
 
+def test_frames_yields_the_asked_frames_once_each_in_order_as_read_gathers_them(tmp_path):
+    path = tmp_path / "v.mp4"
+    write_video(path, frames(20), fps=25)
+    reader = VideoReader(path)
+    got = list(reader.frames([12, 3, 12, 0]))
+    assert [i for i, _ in got] == [0, 3, 12]
+    np.testing.assert_array_equal(np.stack([f for _, f in got]), reader.read([0, 3, 12]))
+    np.testing.assert_array_equal(got[2][1], np.stack(list(reader))[12])      # a full decode's frame
+    assert list(reader.frames([])) == []
+    with pytest.raises(InputError, match=r"frames \[20, 25\] are past the end .*20 frames decoded"):
+        list(reader.frames([25, 1, 20]))
+
+
+def test_written_colour_frames_decode_within_a_few_grey_levels(tmp_path):
+    """The frames go to x264 as 4:2:0 converted by OpenCV: a smooth colour image comes back within
+    a few grey levels (a noisy one loses its noise to the compression, as it should)."""
+    h, w = 48, 64
+    y, x = np.mgrid[:h, :w]
+    image = np.stack([x * 3, y * 4, (x + y) * 2], axis=-1).clip(0, 255).astype(np.uint8)
+    write_video(tmp_path / "v.mp4", [image] * 5, fps=25)
+    back = VideoReader(tmp_path / "v.mp4").read([4])[0].astype(float)
+    assert np.abs(back - image).mean() < 2.0
+
+
 def test_concat_joins_without_loss_of_frames(tmp_path):
     parts = []
     for k in range(3):
