@@ -19,12 +19,8 @@ class DlibAnnotator:
 
     Parameters
     ----------
-    upsample : int, optional
-        Times dlib's detector upsamples the frame: 0 finds faces down to about 80 pixels, 1 down
-        to about 40. By default (None) each frame is searched at 0 first and at 1 only when no
-        face is found: on the real 400x300 clips (faces about 100 pixels wide) that took 13
-        instead of 47 ms a frame, and moved the landmarks by 0.28 pixels on average (the
-        predictor starts from a slightly different box).
+    upsample : int
+        Times dlib's detector upsamples the frame (1 finds faces down to about 40 pixels).
 
     Raises
     ------
@@ -32,7 +28,7 @@ class DlibAnnotator:
         If dlib or its model is not installed, saying how to install them.
     """
 
-    def __init__(self, upsample: int | None = None):
+    def __init__(self, upsample: int = 1):
         import importlib.util
         from pathlib import Path
 
@@ -50,8 +46,7 @@ class DlibAnnotator:
         model = Path(spec.submodule_search_locations[0]) / "models" / "shape_predictor_68_face_landmarks.dat"
         self._detector = dlib.get_frontal_face_detector()
         self._predictor = dlib.shape_predictor(str(model))
-        if upsample is not None and not (int(upsample) == upsample and upsample >= 0):
-            raise InputError(f"upsample={upsample} must be a whole number >= 0, or None")
+        self._rect = dlib.rectangle
         self.upsample = upsample
 
     def __call__(self, frame: np.ndarray) -> np.ndarray | None:
@@ -59,11 +54,8 @@ class DlibAnnotator:
         import cv2
 
         rgb = cv2.cvtColor(frame, cv2.COLOR_BGR2RGB) if frame.ndim == 3 else frame
-        for upsample in (0, 1) if self.upsample is None else (self.upsample,):
-            faces = self._detector(rgb, upsample)
-            if faces:
-                break
-        else:
+        faces = self._detector(rgb, self.upsample)
+        if not faces:
             return None
         face = max(faces, key=lambda r: r.width() * r.height())
         shape = self._predictor(rgb, face)
