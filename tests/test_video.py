@@ -38,15 +38,17 @@ def test_frames_yields_the_asked_frames_once_each_in_order_as_read_gathers_them(
         list(reader.frames([25, 1, 20]))
 
 
-def test_written_colour_frames_decode_within_a_few_grey_levels(tmp_path):
-    """The frames go to x264 as 4:2:0 converted by OpenCV: a smooth colour image comes back within
-    a few grey levels (a noisy one loses its noise to the compression, as it should)."""
+def test_the_tuned_encoding_decodes_closer_to_the_frames_than_ffmpegs_conversion(tmp_path):
+    """A smooth colour image comes back within a few grey levels either way (a noisy one loses its
+    noise to the compression, as it should), and closer with OpenCV's 4:2:0 conversion."""
     h, w = 48, 64
     y, x = np.mgrid[:h, :w]
     image = np.stack([x * 3, y * 4, (x + y) * 2], axis=-1).clip(0, 255).astype(np.uint8)
-    write_video(tmp_path / "v.mp4", [image] * 5, fps=25)
-    back = VideoReader(tmp_path / "v.mp4").read([4])[0].astype(float)
-    assert np.abs(back - image).mean() < 2.0
+    error = {}
+    for tuned in (True, False):
+        write_video(tmp_path / f"{tuned}.mp4", [image] * 5, fps=25, tuned=tuned)
+        error[tuned] = np.abs(VideoReader(tmp_path / f"{tuned}.mp4").read([4])[0].astype(float) - image).mean()
+    assert error[True] < error[False] < 3.0
 
 
 def test_concat_joins_without_loss_of_frames(tmp_path):
