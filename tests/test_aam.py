@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from data_synth.generate import render_sequence
-from replicate.aam import AAM, AAMFitter, AAMTracker, build_from_annotations
+from replicate.aam import AAM, AAMFitter, AAMTracker, build_from_annotations, to_grey
+from replicate.aam.warp import to_grey_window
 from replicate.aam.evaluate import encode_video, landmark_errors, longest_run, mode_correlations
 from replicate.landmarks import read_annotation_folder, write_pts
 from replicate.mesh import triangulate, warp_mesh
@@ -194,6 +195,33 @@ def test_global_search_recovers_a_lost_face(trained, clip, truth):
     found = tracker.global_search(grey, np.zeros(trained.model.n_params), T)
     assert found.error < tracker.threshold
     assert landmark_errors(found.shape[None], truth[120][None])[0] < 0.03
+
+
+def test_a_window_of_the_grey_frame_is_the_whole_frames_bit_for_bit():
+    rng = np.random.default_rng(4)
+    image = rng.integers(0, 256, (251, 333, 3), dtype=np.uint8)        # widths off OpenCV's lanes
+    for smoothing in (0.0, 1.0, 1.7):
+        whole = to_grey(image, smoothing)
+        for _ in range(60):
+            x0, y0 = rng.integers(0, 330), rng.integers(0, 248)
+            x1, y1 = rng.integers(x0 + 1, 334), rng.integers(y0 + 1, 252)
+            np.testing.assert_array_equal(to_grey_window(image, (x0, y0, x1, y1), smoothing), whole[y0:y1, x0:x1])
+
+
+def test_a_search_in_a_window_is_the_whole_frames_or_none(trained, truth, clip):
+    f = trained
+    image = VideoReader(clip / "video.mp4").read([60])[0]
+    enc = f.model.encode(image, truth[59])
+    whole = f.search(f.model.prepare(image), enc["c"], enc["T"])
+    lo, hi = np.floor(truth[59].min(axis=0)).astype(int), np.ceil(truth[59].max(axis=0)).astype(int)
+    box = (lo[0] - 10, lo[1] - 10, hi[0] + 10, hi[1] + 10)
+    inside = f.search(f.model.prepare_window(image, box), enc["c"], enc["T"], origin=box[:2])
+    np.testing.assert_array_equal(inside.history_c, whole.history_c)
+    np.testing.assert_array_equal(inside.shape, whole.shape)
+    assert inside.error == whole.error
+    # a window that cuts the face off: the search says it needs more of the frame
+    cut = (box[0], box[1], (box[0] + box[2]) // 2, box[3])
+    assert f.search(f.model.prepare_window(image, cut), enc["c"], enc["T"], origin=cut[:2]) is None
 
 
 def test_longest_run():

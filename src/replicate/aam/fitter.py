@@ -19,13 +19,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from .._checks import RequiresFit, check_fitted
 from ..io import read_model, save_model
 from ..procrustes import compose_similarity, invert_similarity
 from .model import AAM
-from .warp import normalise, sample_at
+from .warp import normalise
 
 __all__ = ["AAMFitter", "FitResult"]
 
@@ -127,10 +128,36 @@ class AAMFitter(RequiresFit):
         self.clamp = clamp
 
     # --- residuals -----------------------------------------------------------------------------
-    def residual(self, grey: np.ndarray, c: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, float, float]:
-        """Normalised image texture minus model texture at ``(c, T)``; also gain and offset."""
+    def residual(self, grey: np.ndarray, c: np.ndarray, T: np.ndarray,
+                 origin: tuple[int, int] | None = None) -> tuple[np.ndarray, float, float]:
+        """Normalised image texture minus model texture at ``(c, T)``; also gain and offset.
+
+        Parameters
+        ----------
+        grey : (height, width) float32 ndarray
+            The frame as ``model.prepare`` returns it, or a window of it
+            (``model.prepare_window``).
+        c : (n_params,) ndarray
+        T : (2, 3) ndarray
+            Model frame to the frame's pixels.
+        origin : (int, int), optional
+            The frame pixel ``(x, y)`` of the window's top-left one. Samples outside a window
+            are NaN (the frame's own border is repeated).
+
+        Returns
+        -------
+        r : (n_samples,) ndarray
+        gain, offset : float
+        """
         m = self.model
-        g, gain, offset = normalise(sample_at(grey, m.sample_positions(c, T)))
+        pos = m.sample_positions(c, T).astype(np.float32)
+        if origin is None:
+            g = cv2.remap(grey, pos[None], None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[0]
+        else:
+            pos -= np.asarray(origin, np.float32)        # exact: whole pixels off a float32
+            g = cv2.remap(grey, pos[None], None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                          borderValue=np.nan)[0]
+        g, gain, offset = normalise(g)
         return g - m.texture(c), gain, offset
 
     # --- learning the update ---------------------------------------------------------------------
@@ -196,39 +223,49 @@ class AAMFitter(RequiresFit):
         T_new = compose_similarity(T, invert_similarity(_similarity_step(k * delta[n_c:])))
         return c_new, T_new
 
-    def search(self, grey: np.ndarray, c0: np.ndarray, T0: np.ndarray, max_iterations: int | None = None) -> FitResult:
+    def search(self, grey: np.ndarray, c0: np.ndarray, T0: np.ndarray, max_iterations: int | None = None,
+               origin: tuple[int, int] | None = None) -> FitResult | None:
         """Search from ``(c0, T0)``.
 
         Parameters
         ----------
         grey : (height, width) float32 ndarray
-            The frame as returned by ``model.prepare``.
+            The frame as returned by ``model.prepare``, or a window of it
+            (``model.prepare_window``).
         c0 : (n_params,) ndarray
             Starting appearance parameters.
         T0 : (2, 3) ndarray
             Starting similarity, model frame to image.
         max_iterations : int, optional
             Overrides the fitter's setting (the global search uses short runs).
+        origin : (int, int), optional
+            For a window: the frame pixel ``(x, y)`` of its top-left one.
 
         Returns
         -------
-        FitResult
+        FitResult or None
+            None if the search sampled outside the window: it needs more of the frame. Within
+            the window the result is the whole frame's bit for bit.
         """
         check_fitted(self, "update_", "train(images, shapes)")
         iters = self.max_iterations if max_iterations is None else max_iterations
         c, T = np.asarray(c0, float), np.asarray(T0, float)
         bound = self.clamp * self.model.param_std_
-        r, gain, offset = self.residual(grey, c, T)
+        r, gain, offset = self.residual(grey, c, T, origin)
         err = _mean_square(r)
+        if err != err:
+            return None
         hist_e, hist_c, hist_T = [err], [c], [T]
         for _ in range(iters):
             delta = self.update_ @ r
             for k in (1.0, 0.5, 0.25):
                 c_new, T_new = self._apply(c, T, delta, k, bound)
-                r_new, g_new, o_new = self.residual(grey, c_new, T_new)
+                r_new, g_new, o_new = self.residual(grey, c_new, T_new, origin)
                 err_new = _mean_square(r_new)
                 if err_new < err:
                     break
+                if err_new != err_new:                  # NaN: a sample outside the window
+                    return None
             else:
                 break                                   # no step lowers the error: converged
             improvement = (err - err_new) / max(err, 1e-12)

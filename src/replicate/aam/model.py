@@ -22,7 +22,7 @@ from ..io import read_model, save_model
 from ..mesh import signed_areas, triangulate, warp_mesh
 from ..pca import PCA
 from ..procrustes import align_similarity, apply_similarity, generalised_procrustes
-from .warp import ReferenceFrame, normalise, to_grey
+from .warp import ReferenceFrame, normalise, to_grey, to_grey_window
 
 __all__ = ["AAM", "TrainingFrames"]
 
@@ -283,6 +283,12 @@ class AAM(RequiresFit):
     def prepare(self, image: np.ndarray) -> np.ndarray:
         """A frame as the model samples it: grey float32, blurred by ``smoothing``."""
         return to_grey(image, self.smoothing)
+
+    def prepare_window(self, image: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
+        """The window ``box = (x0, y0, x1, y1)`` of :meth:`prepare`'s frame, the same values
+        from the pixels around it only (:func:`replicate.aam.warp.to_grey_window`):
+        ``(y1 - y0, x1 - x0)`` float32."""
+        return to_grey_window(image, box, self.smoothing)
 
     # --- the model's equations ----------------------------------------------------------------
     def _precompute(self) -> None:

@@ -122,6 +122,11 @@ class AAMTracker:
     #: and a face half as wide is another face or none. On the real and synthetic clips every
     #: global search found the same faces with this bound as without it.
     MIN_FACE = 0.5
+    #: A frame's first search runs on a window around the last fit's landmarks, this share of
+    #: their box's larger side beyond it on every side: preparing the whole frame (grey, blur)
+    #: costs more than the search. A search that samples outside it runs again on the whole
+    #: frame, with the same result as if it had been there from the start.
+    WINDOW_MARGIN = 0.25
 
     def __init__(self, fitter: AAMFitter, threshold: float | None = None,
                  shifts=(-0.3, -0.15, 0.0, 0.15, 0.3), scales=(0.9, 1.0, 1.1), rotations=(-12.0, 0.0, 12.0),
@@ -209,12 +214,11 @@ class AAMTracker:
 
         out: dict[str, list] = {k: [] for k in ("c", "T", "shapes", "errors", "global_search",
                                                 "lost", "n_iterations", "gain", "offset")}
-        c = T = None
         # the bar closes (ends its line) however the loop ends, a signal included
         with tqdm(frames, total=n_frames, desc="tracking", unit="frame", disable=not progress) as bar:
             for i, frame in enumerate(bar):
-                c, T = self._track_frame(i, frame, first_shape, c, T, out)
-        if c is None:
+                self._track_frame(i, frame, first_shape, out)
+        if not out["c"]:
             raise InputError("the video has no frames to track")
         return TrackResult(**{k: np.array(v) for k, v in out.items()})
 
@@ -247,24 +251,40 @@ class AAMTracker:
             result = TrackResult.concatenate([before.reversed(), result])
         return result
 
-    def _track_frame(self, i: int, frame: np.ndarray, first_shape: np.ndarray, c, T, out: dict):
-        """Fit frame ``i`` from the previous result ``(c, T)`` (frame 0 from ``first_shape``),
-        searching globally when the fit fails; append to ``out`` and return the new ``(c, T)``."""
+    def _window(self, shape: np.ndarray, size: tuple[int, int]) -> tuple[int, int, int, int] | None:
+        """The box ``(x0, y0, x1, y1)`` of a frame of ``size`` ``(width, height)`` around the
+        landmarks ``shape`` ``(n_points, 2)`` with :data:`WINDOW_MARGIN`; None if it is empty."""
+        lo, hi = shape.min(axis=0), shape.max(axis=0)
+        pad = self.WINDOW_MARGIN * (hi - lo).max() + 2        # + 2: the bilinear samples' neighbours
+        x0, y0 = np.maximum(np.floor(lo - pad), 0).astype(int)
+        x1, y1 = np.minimum(np.ceil(hi + pad), size).astype(int)
+        return (int(x0), int(y0), int(x1), int(y1)) if x1 > x0 and y1 > y0 else None
+
+    def _track_frame(self, i: int, frame: np.ndarray, first_shape: np.ndarray, out: dict) -> None:
+        """Fit frame ``i`` from the previous result in ``out`` (frame 0 from ``first_shape``),
+        searching globally when the fit fails, and append to ``out``."""
         model, f = self.fitter.model, self.fitter
-        grey = model.prepare(frame)
+        grey = result = None
         if i == 0:
+            grey = model.prepare(frame)
             enc = model.encode(grey, first_shape, prepared=True)
             c, T = enc["c"], enc["T"]
-        result = f.search(grey, c, T)
+        else:
+            c, T = out["c"][-1], out["T"][-1]
+            box = self._window(out["shapes"][-1], (frame.shape[1], frame.shape[0]))
+            if box is not None:
+                result = f.search(model.prepare_window(frame, box), c, T, origin=box[:2])
+        if result is None:
+            grey = model.prepare(frame) if grey is None else grey
+            result = f.search(grey, c, T)
         searched = result.error > self.threshold
         if searched:
+            grey = model.prepare(frame) if grey is None else grey
             best = self.global_search(grey, c, T)
             if best.error < result.error:
                 result = best
-        c, T = result.c, result.T
-        for key, value in (("c", c), ("T", T), ("shapes", result.shape), ("errors", result.error),
+        for key, value in (("c", result.c), ("T", result.T), ("shapes", result.shape), ("errors", result.error),
                            ("global_search", searched), ("lost", result.error > self.threshold),
                            ("n_iterations", result.n_iterations),
                            ("gain", result.gain), ("offset", result.offset)):
             out[key].append(value)
-        return c, T

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..mesh import rasterise
 
-__all__ = ["ReferenceFrame", "to_grey", "sample_at", "normalise"]
+__all__ = ["ReferenceFrame", "to_grey", "to_grey_window", "sample_at", "normalise"]
 
 _MARGIN = 2  # reference-frame pixels around the mean shape
 
@@ -24,6 +24,43 @@ def to_grey(image: np.ndarray, smoothing: float = 0.0) -> np.ndarray:
     grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
     grey = grey.astype(np.float32)
     return cv2.GaussianBlur(grey, (0, 0), smoothing) if smoothing > 0 else grey
+
+
+#: Column alignment of the windows of :func:`to_grey_window`: OpenCV's vectorised row filter
+#: then treats every column as it does in the whole frame (16 float32 lanes: AVX-512's width).
+_WINDOW_ALIGN = 16
+
+
+def to_grey_window(image: np.ndarray, box: tuple[int, int, int, int], smoothing: float = 0.0) -> np.ndarray:
+    """The window ``box = (x0, y0, x1, y1)`` of ``to_grey(image, smoothing)``, computed from
+    the pixels around it only.
+
+    The blur reads the window's neighbours up to its kernel's radius (OpenCV's: ``4 sigma``
+    rounded, at most ``ceil(4 sigma) + 1``), and the columns read start and end on multiples of
+    :data:`_WINDOW_ALIGN` or at the frame's edge, so that the values equal the whole frame's bit
+    for bit.
+
+    Parameters
+    ----------
+    image : (height, width[, 3]) ndarray
+    box : (int, int, int, int)
+        ``x0, y0, x1, y1``, within the frame: pixels ``x0 <= x < x1``, ``y0 <= y < y1``.
+    smoothing : float
+        As in :func:`to_grey`.
+
+    Returns
+    -------
+    (y1 - y0, x1 - x0) float32 ndarray
+        A view (rows strided) into the blurred neighbourhood.
+    """
+    x0, y0, x1, y1 = box
+    h, w = image.shape[:2]
+    reach = int(np.ceil(4 * smoothing)) + 1 if smoothing > 0 else 0
+    ex0 = max((x0 - reach) // _WINDOW_ALIGN * _WINDOW_ALIGN, 0)
+    ex1 = min(-(-(x1 + reach) // _WINDOW_ALIGN) * _WINDOW_ALIGN, w)
+    ey0, ey1 = max(y0 - reach, 0), min(y1 + reach, h)
+    grey = to_grey(image[ey0:ey1, ex0:ex1], smoothing)
+    return grey[y0 - ey0:y1 - ey0, x0 - ex0:x1 - ex0]
 
 
 def sample_at(grey: np.ndarray, positions: np.ndarray) -> np.ndarray:
