@@ -197,6 +197,21 @@ def test_global_search_recovers_a_lost_face(trained, clip, truth):
     assert landmark_errors(found.shape[None], truth[120][None])[0] < 0.03
 
 
+def test_a_search_step_undoes_the_similarity_displacement(trained):
+    """The step's closed-form similarity is the composition with the inverted displacement."""
+    rng = np.random.default_rng(5)
+    n_c = trained.model.n_params
+    bound = trained.clamp * trained.model.param_std_
+    for _ in range(20):
+        T, delta, k = random_similarity(rng), rng.normal(0, 0.05, n_c + 4), rng.choice([1.0, 0.5, 0.25])
+        delta[-2:] *= 40
+        c, T_new = trained._apply(np.zeros(n_c), T, delta, k, bound)
+        t = k * delta[n_c:]
+        step = np.array([[1 + t[0], -t[1], t[2]], [t[1], 1 + t[0], t[3]]])
+        np.testing.assert_allclose(T_new, compose_similarity(T, invert_similarity(step)), rtol=1e-13, atol=1e-12)
+        np.testing.assert_array_equal(c, np.clip(-k * delta[:n_c], -bound, bound))
+
+
 def test_a_window_of_the_grey_frame_is_the_whole_frames_bit_for_bit():
     rng = np.random.default_rng(4)
     image = rng.integers(0, 256, (251, 333, 3), dtype=np.uint8)        # widths off OpenCV's lanes

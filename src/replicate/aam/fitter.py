@@ -24,19 +24,12 @@ import numpy as np
 
 from .._checks import RequiresFit, check_fitted
 from ..io import read_model, save_model
-from ..procrustes import compose_similarity, invert_similarity
+from ..procrustes import compose_similarity
 from .model import AAM
-from .warp import normalise
 
 __all__ = ["AAMFitter", "FitResult"]
 
 _KIND = "AAMFitter"
-
-
-def _mean_square(r: np.ndarray) -> float:
-    """``np.mean(r ** 2)`` of a residual ``(n_samples,)``, the same value without np.mean's
-    overhead."""
-    return float(np.square(r).sum() / r.size)
 
 
 def _weighted(steps: np.ndarray, textures: np.ndarray, base: np.ndarray) -> np.ndarray:
@@ -146,19 +139,34 @@ class AAMFitter(RequiresFit):
 
         Returns
         -------
-        r : (n_samples,) ndarray
+        r : (n_samples,) float64 ndarray
         gain, offset : float
         """
+        shift = None if origin is None else np.tile(np.asarray(origin, np.float32), self.model.frame_.n_samples)
+        r, _, gain, offset = self._residual(grey, c, T, shift)
+        return r, gain, offset
+
+    def _residual(self, grey: np.ndarray, c: np.ndarray, T: np.ndarray,
+                  shift: np.ndarray | None) -> tuple[np.ndarray, float, float, float]:
+        """:meth:`residual` ``r`` ``(n_samples,)``, its mean square, gain and offset, the window's
+        origin given as ``shift`` ``(2 n_samples,)`` float32: ``(x, y)`` repeated (None: the whole frame)."""
         m = self.model
-        pos = m.sample_positions(c, T).astype(np.float32)
-        if origin is None:
-            g = cv2.remap(grey, pos[None], None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[0]
+        pos = m.sample_map(c, T)
+        if shift is None:
+            g = cv2.remap(grey, pos, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         else:
-            pos -= np.asarray(origin, np.float32)        # exact: whole pixels off a float32
-            g = cv2.remap(grey, pos[None], None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                          borderValue=np.nan)[0]
-        g, gain, offset = normalise(g)
-        return g - m.texture(c), gain, offset
+            flat = pos.reshape(-1)
+            np.subtract(flat, shift, out=flat)           # exact: whole pixels off a float32
+            g = cv2.remap(grey, pos, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                          borderValue=np.nan)
+        # the mean and deviation in one call (sums in double), then float64
+        mean, std = cv2.meanStdDev(g)
+        offset, gain = float(mean[0, 0]), float(std[0, 0])
+        scale = 1.0 / max(gain, 1e-6)
+        r = np.multiply(g.reshape(-1), scale, dtype=np.float64)
+        r -= offset * scale
+        r -= m.texture(c)
+        return r, float(np.dot(r, r)) / r.size, gain, offset
 
     # --- learning the update ---------------------------------------------------------------------
     def train(self, images, shapes, prepared: bool = False) -> "AAMFitter":
@@ -220,7 +228,15 @@ class AAMFitter(RequiresFit):
         n_c = len(c)
         # np.clip's values, without its dispatch (a search calls this several times an iteration)
         c_new = np.minimum(np.maximum(c - k * delta[:n_c], -bound), bound)
-        T_new = compose_similarity(T, invert_similarity(_similarity_step(k * delta[n_c:])))
+        # T ∘ D(k t)⁻¹ in closed form, on Python floats (numpy's 2x2 inverse costs more than a
+        # search's sampling): D's [[a, -b], [b, a]] inverts to [[a, b], [-b, a]] / (a² + b²)
+        da, db, dx, dy = (k * float(v) for v in delta[n_c:])
+        q = 1.0 / ((1.0 + da) ** 2 + db * db)
+        ia, ib = (1.0 + da) * q, db * q
+        ix, iy = -(ia * dx + ib * dy), ib * dx - ia * dy
+        (t00, t01, t02), (t10, t11, t12) = T.tolist()
+        T_new = np.array([[t00 * ia - t01 * ib, t00 * ib + t01 * ia, t00 * ix + t01 * iy + t02],
+                          [t10 * ia - t11 * ib, t10 * ib + t11 * ia, t10 * ix + t11 * iy + t12]])
         return c_new, T_new
 
     def search(self, grey: np.ndarray, c0: np.ndarray, T0: np.ndarray, max_iterations: int | None = None,
@@ -251,8 +267,8 @@ class AAMFitter(RequiresFit):
         iters = self.max_iterations if max_iterations is None else max_iterations
         c, T = np.asarray(c0, float), np.asarray(T0, float)
         bound = self.clamp * self.model.param_std_
-        r, gain, offset = self.residual(grey, c, T, origin)
-        err = _mean_square(r)
+        shift = None if origin is None else np.tile(np.asarray(origin, np.float32), self.model.frame_.n_samples)
+        r, err, gain, offset = self._residual(grey, c, T, shift)
         if err != err:
             return None
         hist_e, hist_c, hist_T = [err], [c], [T]
@@ -260,8 +276,7 @@ class AAMFitter(RequiresFit):
             delta = self.update_ @ r
             for k in (1.0, 0.5, 0.25):
                 c_new, T_new = self._apply(c, T, delta, k, bound)
-                r_new, g_new, o_new = self.residual(grey, c_new, T_new, origin)
-                err_new = _mean_square(r_new)
+                r_new, err_new, g_new, o_new = self._residual(grey, c_new, T_new, shift)
                 if err_new < err:
                     break
                 if err_new != err_new:                  # NaN: a sample outside the window

@@ -184,7 +184,7 @@ class AAM(RequiresFit):
     """
 
     _fit_call = "fit(images, shapes)"
-    _fitted_private = ("_shape0", "_shapeA", "_tex0", "_texA", "_pos0", "_posA_flat", "_posA_xy")
+    _fitted_private = ("_shape0", "_shapeA", "_tex0", "_texA", "_pos0", "_posA_flat", "_posA_xy", "_pos_rows")
 
     def __init__(self, shape_variance: float = 0.98, texture_variance: float = 0.98,
                  combined_variance: float = 0.98, n_pixels: int = 3000, smoothing: float = 1.0):
@@ -307,16 +307,24 @@ class AAM(RequiresFit):
         self._posA_flat = np.matmul(w, self._shapeA.reshape(len(comps), -1, 2)).reshape(len(comps), -1)
         # (2, n_params, n_samples): the same, x and y apart (:meth:`stepped_textures`)
         self._posA_xy = self._posA_flat.reshape(len(comps), -1, 2).transpose(2, 0, 1).copy()
+        # (n_params + 1, 2 n_samples): the positions at c = 0, then each parameter's displacements,
+        # interleaved (x, y): one product with [1, c] (:meth:`sample_map`)
+        self._pos_rows = np.vstack([self._pos0.reshape(1, -1), self._posA_flat])
 
     #: Rows of :meth:`stepped_textures` sampled at once: their intermediates stay in the cache and
     #: in memory already mapped (237 rows of 3099 samples: 36 ms at once, 21 ms in blocks of 32).
     _BLOCK_ROWS = 32
 
-    def sample_positions(self, c: np.ndarray, T: np.ndarray) -> np.ndarray:
-        """Image positions ``(n_samples, 2)`` of the texture samples for parameters ``c`` placed by ``T``."""
-        local = np.dot(np.asarray(c).reshape(1, -1), self._posA_flat).reshape(-1, 2)
-        local += self._pos0
-        return apply_similarity(T, local)
+    def sample_map(self, c: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """Image positions of the texture samples for parameters ``c`` ``(n_params,)`` placed by
+        ``T`` ``(2, 3)``, as ``cv2.remap``'s two-channel float32 map ``(1, n_samples, 2)`` of
+        (x, y), computed in float64."""
+        u = np.empty(len(c) + 1)
+        u[0] = 1.0
+        u[1:] = c
+        # one row: remap works a row at a time, and a column of maps costs it three times more
+        local = np.dot(u, self._pos_rows).reshape(1, -1, 2)
+        return cv2.transform(local, T).astype(np.float32)
 
     def sample_maps(self, c: np.ndarray, Ts: np.ndarray) -> np.ndarray:
         """Image positions of the texture samples for parameters ``c`` placed by each of several

@@ -125,8 +125,9 @@ class AAMTracker:
     #: A frame's first search runs on a window around the last fit's landmarks, this share of
     #: their box's larger side beyond it on every side: preparing the whole frame (grey, blur)
     #: costs more than the search. A search that samples outside it runs again on the whole
-    #: frame, with the same result as if it had been there from the start.
-    WINDOW_MARGIN = 0.25
+    #: frame, with the same result as if it had been there from the start (at 0.1, 114 of the
+    #: synthetic expressions clip's 1069 frames did; at 0.15 none of it, the real clips' or V1's).
+    WINDOW_MARGIN = 0.15
 
     def __init__(self, fitter: AAMFitter, threshold: float | None = None,
                  shifts=(-0.3, -0.15, 0.0, 0.15, 0.3), scales=(0.9, 1.0, 1.1), rotations=(-12.0, 0.0, 12.0),
