@@ -343,7 +343,8 @@ def setting_task(root, task: Task, track, fitted, *records, seed: int, pairs: st
                            seed=seed, pairs=pairs, junction=junction)
         results["timings"] = {"fit": fitted.seconds,
                               "generate_and_score": sum(r["seconds"] for r in records) + time.perf_counter() - t}
-        write_results(tmp / "results.json", {"video": task.video, "setting": task.setting, **results})
+        # on one line, as the seeds' records: the indenting encoder took ~1 s of the sweep's CPU
+        write_results(tmp / "results.json", {"video": task.video, "setting": task.setting, **results}, indent=None)
         return {"video": task.video, "setting": task.setting}
     return _stage(root, task, compute, lambda folder: {"video": task.video, "setting": task.setting},
                   (track, fitted, *records))
@@ -378,8 +379,9 @@ class SweepOutcome:
 
 
 #: What the local cluster's forkserver imports once, so that every worker process it forks starts
-#: with the task functions and their libraries loaded (a spawned worker imports them anew).
-_PRELOAD = ["distributed", __name__]
+#: with the task functions and their libraries loaded (a spawned worker imports them anew): with
+#: the SciPy modules the tasks import on first use (about 1 s of CPU in each worker otherwise).
+_PRELOAD = ["distributed", __name__, "scipy.signal", "scipy.stats"]
 #: The :func:`code_version` that this process's forkserver imported, once it is set up.
 _forkserver_code: str | None = None
 
@@ -418,8 +420,12 @@ def _connect(scheduler: str | None, workers: int | None, code: str):
         with Client(scheduler) as client:
             yield client
         return
-    # the setting must hold while the cluster lives: a nanny restarting a killed worker reads it
-    with dask.config.set({"distributed.worker.multiprocessing-method": _start_method(code)}), \
+    # the settings must hold while the cluster lives: a nanny restarting a killed worker reads them.
+    # Dask's default MALLOC_TRIM_THRESHOLD_ of 64 KiB also turns off glibc's adaptive mmap
+    # threshold, so every NumPy array above 128 KiB is mapped, page-faulted and unmapped anew:
+    # it doubled the sweep's CPU (most of it system time)
+    with dask.config.set({"distributed.worker.multiprocessing-method": _start_method(code),
+                          "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}), \
             LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
                          dashboard_address=":0") as cluster, Client(cluster) as client:
         yield client
