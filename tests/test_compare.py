@@ -129,6 +129,26 @@ def test_counting_a_few_pairs_at_a_time_changes_nothing(monkeypatch, chunk):
     np.testing.assert_allclose(chunked.per_pair, expected, rtol=1e-12)
 
 
+
+def test_scores_are_kept_by_the_content_of_the_arrays():
+    """compare() scores the same trajectories once: equal content (other arrays) gets the kept
+    overlaps, which are those of a recount; changed content is counted anew."""
+    from replicate import compare as module
+
+    R, G = gaussian(400, 3, seed=6), gaussian(300, 3, seed=7)
+    first = compare(R, G)
+    again = compare(R.copy(), G.copy())
+    assert all(again[k] is first[k] for k in first)
+    module._scores.clear()
+    recount = compare(R, G)
+    for k in first:
+        assert recount[k] is not first[k] and recount[k].mu == first[k].mu
+        np.testing.assert_array_equal(recount[k].per_pair, first[k].per_pair)
+    moved = G.copy()
+    moved[0, 0] += 1.0
+    assert compare(R, moved)["position"] is not first["position"]
+    assert compare(R, G, lengths=[200, 200])["speed"] is not first["speed"]
+
 def test_pair_sets():
     R, G = gaussian(d=5), gaussian(d=5, seed=1)
     upper, full = overlap(R, G), overlap(R, G, pairs="all")

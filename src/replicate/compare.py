@@ -185,12 +185,22 @@ KEPT_REFERENCES = 8
 #: The most (point, pair) cells and grid cells :func:`_overlap` counts at once (its memory bound).
 CHUNK_CELLS = 2 ** 22
 _references: OrderedDict = OrderedDict()
+#: How many results :func:`compare` keeps: the settings of a sweep (:mod:`replicate.sweep`) fit
+#: the same baselines to the same trajectory, so each seed's AR(2) and i.i.d. trajectories, and
+#: the second take and the replay, are scored again, identically, in every setting.
+KEPT_SCORES = 256
+_scores: OrderedDict = OrderedDict()
+
+
+def _digest(X: np.ndarray) -> tuple:
+    """What identifies an array's content: its shape, dtype and the SHA-256 of its bytes."""
+    return X.shape, X.dtype.str, hashlib.sha256(np.ascontiguousarray(X).tobytes()).hexdigest()
 
 
 def _reference(R: np.ndarray, pairs: str) -> tuple:
     """The grid of the reference ``R`` and its occupied cells, computed once per reference:
     ``(I, J, edges, n_bins, offset, cells, counts, pair of each cell)``."""
-    key = (hashlib.sha256(np.ascontiguousarray(R).tobytes()).hexdigest(), R.shape, R.dtype.str, pairs)
+    key = (_digest(R), pairs)
     if key in _references:
         _references.move_to_end(key)
         return _references[key]
@@ -321,7 +331,9 @@ def compare(reference, generated, pairs: str = "upper", lengths=None,
     -------
     dict
         ``"position"``: :func:`overlap` of the points; ``"speed"``: :func:`overlap` of the speeds
-        (:func:`speed`), with bins from the reference's speeds by the same rule.
+        (:func:`speed`), with bins from the reference's speeds by the same rule. The last
+        :data:`KEPT_SCORES` results are kept, keyed by the content of the arrays: the same
+        trajectories scored again get the same (read-only) overlaps without a recount.
 
     References
     ----------
@@ -342,9 +354,17 @@ def compare(reference, generated, pairs: str = "upper", lengths=None,
     """
     R = as_trajectory(reference, "reference", min_frames=2)
     G = as_trajectory(generated, "generated", min_frames=2)
+    key = (_digest(R), _digest(G), pairs, None if lengths is None else tuple(np.ravel(lengths).tolist()),
+           None if generated_lengths is None else tuple(np.ravel(generated_lengths).tolist()))
+    if key in _scores:
+        _scores.move_to_end(key)
+        return dict(_scores[key])
     speeds = [as_trajectory(speed(X, n), f"the speeds of {name} (3 frames in a sequence give 2)", 2)
               for X, n, name in ((R, lengths, "reference"), (G, generated_lengths, "generated"))]
-    return {"position": _overlap(R, G, pairs), "speed": _overlap(*speeds, pairs)}
+    _scores[key] = {"position": _overlap(R, G, pairs), "speed": _overlap(*speeds, pairs)}
+    while len(_scores) > KEPT_SCORES:
+        _scores.popitem(last=False)
+    return dict(_scores[key])
 
 
 def paired_test(a: Overlap, b: Overlap) -> tuple[float, float]:
