@@ -200,6 +200,15 @@ def test_local_workers_start_with_the_package_imported():
         assert list(client.run(imported).values()) == [False]
 
 
+
+def test_local_workers_keep_glibcs_adaptive_mmap_threshold():
+    """Dask's MALLOC_TRIM_THRESHOLD_ is not set in the local workers: it turns off glibc's adaptive
+    mmap threshold, and the page faults of arrays mapped anew doubled a sweep's CPU."""
+    from replicate import sweep
+
+    with sweep._connect(None, 1, sweep.code_version()) as client:
+        assert list(client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_").values()) == [None]
+
 def test_bad_sweep_files_are_refused_in_one_line(inputs, tmp_path):
     cases = {"[grid]\nwidth = [1]\n[[videos]]\nname='A'\nvideo='A/video.mp4'\nannotations='A-annotations'\n":
              "grid.width is not a parameter",
