@@ -201,13 +201,20 @@ def test_local_workers_start_with_the_package_imported():
 
 
 
+def _malloc_environment() -> list:
+    """The MALLOC_ variables of this process's environment when it was executed, which glibc read."""
+    return [v for v in Path("/proc/self/environ").read_bytes().split(b"\0") if v.startswith(b"MALLOC_")]
+
+
+@pytest.mark.skipif(not Path("/proc/self/environ").is_file(), reason="needs Linux's /proc")
 def test_local_workers_keep_glibcs_adaptive_mmap_threshold():
-    """Dask's MALLOC_TRIM_THRESHOLD_ is not set in the local workers: it turns off glibc's adaptive
-    mmap threshold, and the page faults of arrays mapped anew doubled a sweep's CPU."""
+    """Dask's MALLOC_TRIM_THRESHOLD_ is not set when the local workers start (Dask's own
+    os.environ may still hold it, leaked by another cluster): it turns off glibc's adaptive mmap
+    threshold, and the page faults of arrays mapped anew doubled a sweep's CPU."""
     from replicate import sweep
 
     with sweep._connect(None, 1, sweep.code_version()) as client:
-        assert list(client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_").values()) == [None]
+        assert list(client.run(_malloc_environment).values()) == [[]]
 
 def test_bad_sweep_files_are_refused_in_one_line(inputs, tmp_path):
     cases = {"[grid]\nwidth = [1]\n[[videos]]\nname='A'\nvideo='A/video.mp4'\nannotations='A-annotations'\n":
