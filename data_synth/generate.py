@@ -117,7 +117,7 @@ def _render_segment(args, renderer: Renderer | None = None):
     start, controls, pose, path, fps = args
     renderer = renderer or _worker
     points = np.empty((len(controls), 68, 2), np.float32)
-    with VideoWriter(path, fps, renderer.size, tuned=False) as video:     # the recorded data's encoding
+    with VideoWriter(path, fps, renderer.size, opencv_yuv=False) as video:   # the recorded data's bytes
         for i, (c, p) in enumerate(zip(controls, pose)):
             frame, points[i] = renderer.render(c, p, start + i)
             video.write(frame)

@@ -38,16 +38,16 @@ def test_frames_yields_the_asked_frames_once_each_in_order_as_read_gathers_them(
         list(reader.frames([25, 1, 20]))
 
 
-def test_the_tuned_encoding_decodes_closer_to_the_frames_than_ffmpegs_conversion(tmp_path):
+def test_opencvs_chroma_conversion_decodes_closer_to_the_frames_than_ffmpegs(tmp_path):
     """A smooth colour image comes back within a few grey levels either way (a noisy one loses its
     noise to the compression, as it should), and closer with OpenCV's 4:2:0 conversion."""
     h, w = 48, 64
     y, x = np.mgrid[:h, :w]
     image = np.stack([x * 3, y * 4, (x + y) * 2], axis=-1).clip(0, 255).astype(np.uint8)
     error = {}
-    for tuned in (True, False):
-        write_video(tmp_path / f"{tuned}.mp4", [image] * 5, fps=25, tuned=tuned)
-        error[tuned] = np.abs(VideoReader(tmp_path / f"{tuned}.mp4").read([4])[0].astype(float) - image).mean()
+    for opencv in (True, False):
+        write_video(tmp_path / f"{opencv}.mp4", [image] * 5, fps=25, opencv_yuv=opencv)
+        error[opencv] = np.abs(VideoReader(tmp_path / f"{opencv}.mp4").read([4])[0].astype(float) - image).mean()
     assert error[True] < error[False] < 3.0
 
 

@@ -158,14 +158,6 @@ def video_info(path: str | os.PathLike) -> dict:
     return {"frames": n, "fps": reader.fps, "width": reader.size[0], "height": reader.size[1]}
 
 
-#: x264 settings on top of the preset for :class:`VideoWriter`'s ``tuned`` encoding: the diamond
-#: motion search, one subpixel refinement and a lookahead of 5 frames. On the synthetic videos
-#: (noisy, 320x240) and the rendered generated ones, against the preset alone, this took 40-45%
-#: less encoder CPU (dialog: 1.00 against 1.82 ms a frame), gave files no larger (872 against
-#: 1084 bytes a frame) and no lower PSNR.
-X264_PARAMS = "me=dia:subme=1:rc-lookahead=5"
-
-
 class VideoWriter:
     """Write frames to an H.264 MP4 file atomically.
 
@@ -188,16 +180,15 @@ class VideoWriter:
     threads : int or None
         x264 threads; a fixed count (1 by default) makes the bitstream the same on every run of
         a machine, whatever its load.
-    tuned : bool
-        Refine the preset by :data:`X264_PARAMS` and convert the frames to 4:2:0 with OpenCV (half
-        the bytes through the pipe, a third less of ffmpeg's CPU, and closer to the frame once
-        decoded: a generated clip's PSNR 44.2 against 40.4 dB); False: the preset alone, fed BGR.
-        The synthetic videos are encoded without it: their bytes are the data of the recorded
-        Table 1, and the tuned encoding, as another video, moved some of its verdicts.
+    opencv_yuv : bool
+        Convert the frames to 4:2:0 with OpenCV rather than with ffmpeg's scaler: half the bytes
+        through the pipe, a sixth less encoder CPU, and closer to the frames once decoded (a
+        generated clip: PSNR 44.2 against 40.4 dB). The synthetic videos are encoded without
+        it: their bytes are the data of the recorded Table 1.
     """
 
     def __init__(self, path, fps: float, size: tuple[int, int], crf: int = 18, preset: str = "veryfast",
-                 threads: int | None = 1, tuned: bool = True):
+                 threads: int | None = 1, opencv_yuv: bool = True):
         import imageio_ffmpeg
 
         w, h = size
@@ -208,12 +199,11 @@ class VideoWriter:
         fd, tmp = tempfile.mkstemp(suffix=".mp4", prefix=f".{self.path.stem}-", dir=self.path.parent)
         os.close(fd)
         self._tmp = Path(tmp)
-        self._tuned = bool(tuned)
+        self._opencv_yuv = bool(opencv_yuv)
         self._gen = imageio_ffmpeg.write_frames(
-            str(self._tmp), self.size, fps=fps, codec="libx264", pix_fmt_in="yuv420p" if tuned else "bgr24",
+            str(self._tmp), self.size, fps=fps, codec="libx264", pix_fmt_in="yuv420p" if opencv_yuv else "bgr24",
             pix_fmt_out="yuv420p", macro_block_size=1, quality=None,
-            output_params=["-crf", str(crf), "-preset", preset]
-            + (["-x264-params", X264_PARAMS] if tuned else []) + ["-movflags", "+faststart"]
+            output_params=["-crf", str(crf), "-preset", preset, "-movflags", "+faststart"]
             + (["-threads", str(threads)] if threads else []),
             ffmpeg_log_level="error")
         self._gen.send(None)
@@ -225,7 +215,7 @@ class VideoWriter:
         if frame.shape != (h, w, 3) or frame.dtype != np.uint8:
             raise InputError(f"frame of shape {frame.shape} and dtype {frame.dtype}: "
                              f"expected ({h}, {w}, 3) uint8")
-        self._gen.send(cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420) if self._tuned else np.ascontiguousarray(frame))
+        self._gen.send(cv2.cvtColor(frame, cv2.COLOR_BGR2YUV_I420) if self._opencv_yuv else np.ascontiguousarray(frame))
         self.n_frames += 1
 
     def close(self) -> None:
