@@ -166,12 +166,6 @@ def mean_shift_modes(Y, n_neighbours: int, every: int, tol: float = _TOL, max_it
     return modes, radii
 
 
-def _runs(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Run-length encoding: the length and the label of each run of equal labels."""
-    start = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])
-    return np.diff(np.r_[start, len(labels)]), labels[start]
-
-
 def find_nodes(Y, modes, radii, *, basin=None, min_run: int = 3,
                min_gap: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Nodes: one per visit of the trajectory to a mode's basin.
