@@ -120,7 +120,7 @@ def annotate_real(video: str, folder: str, every: int | None = None) -> str:
 
     import replicate.annotate
     from replicate.io import write_text_atomic
-    from replicate.tracking_cache import file_digest
+    from replicate.hashing import file_digest
 
     try:
         import dlib

@@ -41,6 +41,7 @@ from . import __version__
 from .compare import Overlap
 from .errors import InputError
 from .evaluation import KINDS, Fitted, assemble, fit, run_seed
+from .hashing import file_digest, folder_digest, json_key, sources_digest
 from .io import remove_stale_temporaries, write_bytes_atomic, write_npz_atomic, write_text_atomic
 from .outputs import MARKER, output_folder, prepare_output
 from .pipeline import MODELS, write_results
@@ -68,30 +69,10 @@ _PACKAGE = Path(__file__).resolve().parent
 
 def code_version() -> str:
     """The version of the code in every task key: ``VERSION+HASH``, the package version and the
-    first 12 hex digits of the SHA-256 of every ``.py`` file of the package (path and content,
-    in path order). Any change to the package's source makes a new version: stored results of
-    another version are not reused (conservative: a change to the command line's messages
-    recomputes too)."""
-    h = hashlib.sha256()
-    for path in sorted(_PACKAGE.rglob("*.py")):
-        h.update(str(path.relative_to(_PACKAGE)).encode() + b"\0" + path.read_bytes() + b"\0")
-    return f"{__version__}+{h.hexdigest()[:12]}"
-
-
-def _file_digest(path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def _folder_digest(folder) -> str:
-    h = hashlib.sha256()
-    for p in sorted(Path(folder).iterdir()):
-        if p.is_file() and not p.name.startswith("."):
-            h.update(p.name.encode() + b"\0" + _file_digest(p).encode())
-    return h.hexdigest()
+    first 12 hex digits of :func:`~replicate.hashing.sources_digest` of the whole package. Any
+    change to the package's source makes a new version: stored results of another version are
+    not reused (conservative: a change to the command line's messages recomputes too)."""
+    return f"{__version__}+{sources_digest(_PACKAGE)[:12]}"
 
 
 def _trajectory_digest(spec: str | None) -> str | None:
@@ -105,12 +86,12 @@ def _trajectory_digest(spec: str | None) -> str | None:
     try:
         Y, fps = load_trajectory(*_split_source(spec))
     except InputError:
-        return _file_digest(_split_source(spec)[0])
+        return file_digest(_split_source(spec)[0])
     return hashlib.sha256(repr((Y.shape, fps)).encode() + np.ascontiguousarray(Y).tobytes()).hexdigest()
 
 
 def _key(**parts) -> str:
-    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:24]
+    return json_key(**parts)[:24]
 
 
 def _label(setting: dict) -> str:
@@ -159,12 +140,12 @@ def plan(sweep: Sweep, code: str | None = None) -> dict:
         if v.trajectory:
             source = {"trajectory": _trajectory_digest(v.trajectory), "reference": _trajectory_digest(v.reference)}
         else:
-            source = {"video": _file_digest(v.video),
-                      "annotations": None if v.annotations is None else _folder_digest(v.annotations),
+            source = {"video": file_digest(v.video),
+                      "annotations": None if v.annotations is None else folder_digest(v.annotations),
                       "auto_annotate": v.auto_annotate, "index_base": v.index_base,
-                      "reference_video": None if v.reference_video is None else _file_digest(v.reference_video),
+                      "reference_video": None if v.reference_video is None else file_digest(v.reference_video),
                       "reference_annotations": None if v.reference_annotations is None
-                      else _folder_digest(v.reference_annotations)}
+                      else folder_digest(v.reference_annotations)}
         tk = _key(stage="track", code=code, frames=v.frames, **source)
         tasks[("track", tk)] = Task("track", tk, (), v.name)
         for setting in sweep.settings:

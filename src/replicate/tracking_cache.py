@@ -19,7 +19,6 @@ from __future__ import annotations
 import fcntl
 import functools
 import hashlib
-import json
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -28,10 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from .aam import AAMFitter, TrackResult
+from .hashing import file_digest, json_key, sources_digest
 from .io import read_archive, save_model
 
 __all__ = ["Tracked", "build_model", "track", "track_video", "track_take", "accuracy_between_annotations",
-           "prune", "code_digest", "file_digest"]
+           "prune", "code_digest"]
 
 #: The archive kinds of the entries.
 KINDS = {"model": "CachedAAM", "track": "CachedTrack", "accuracy": "CachedAccuracy"}
@@ -65,15 +65,6 @@ class Tracked:
     loaded: bool
 
 
-def file_digest(path) -> str:
-    """SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(functools.partial(f.read, 1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def _annotations_digest(annotations, index_base: int) -> str:
     from .landmarks import annotation_files
 
@@ -91,20 +82,14 @@ TRACKING_SOURCES = ("aam", "errors.py", "io.py", "landmarks.py", "mesh.py", "pca
 
 @functools.lru_cache(maxsize=None)
 def code_digest() -> str:
-    """SHA-256 of the installed ``replicate`` package's :data:`TRACKING_SOURCES`."""
-    root = Path(__file__).resolve().parent
-    h = hashlib.sha256()
-    for path in sorted(p for name in TRACKING_SOURCES for p in ([root / name] if name.endswith(".py")
-                                                                else (root / name).rglob("*.py"))):
-        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
-    return h.hexdigest()
+    """:func:`~replicate.hashing.sources_digest` of the installed package's :data:`TRACKING_SOURCES`."""
+    return sources_digest(Path(__file__).resolve().parent, TRACKING_SOURCES)
 
 
 def _key(**parts) -> str:
     import cv2
 
-    parts.update(code=code_digest(), numpy=np.__version__, opencv=cv2.__version__)
-    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+    return json_key(**parts, code=code_digest(), numpy=np.__version__, opencv=cv2.__version__)
 
 
 @contextmanager
