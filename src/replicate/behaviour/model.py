@@ -440,10 +440,9 @@ class BehaviourModel(RequiresFit):
           Hermite bases ``h₀₀(u) = 2u³ - 3u² + 1`` and ``h₁₀(u) = u³ - 2u² + u`` (taken as 0
           beyond ``u = 1``), ``u_i`` going from 0 at the first frame to 1 half-way through the
           piece, and ``W`` = :data:`SMOOTH_FRAMES` frames (at most half the piece). Meeting
-          halfway keeps the fast last step into a node (a drawn piece keeps its members'),
-          from being carried into the next piece: the junction/within step ratio fell from
-          1.26 to 1.18 on the real clip ``cap12_edit``, and from 1.36 to 1.28 there with
-          kernel groups.
+          halfway keeps the fast last step into a node (a drawn piece keeps its members')
+          from being carried into the next piece, which would make the junction's step larger
+          than the steps within pieces.
         - ``"early"``: as ``"linear"``, but ``w_i`` falls to 0 half-way through the piece, so
           the correction leaves the second half as drawn; the velocity jumps at the junction
           (on V1, the acceleration power above 5 Hz was 1.9 times the data's).
