@@ -169,25 +169,25 @@ def real_runs(src: Path, real_dir: Path | None, clips: dict, book_params: dict) 
     return runs
 
 
-def build_model(video: str, annotations: str, cache_dir: str) -> None:
-    """Build a video's AAM into the tracking cache (:func:`replicate.tracking_cache.build_model`)."""
+def model_job(video: str, annotations: str, cache_dir: str) -> None:
+    """Build a video's AAM into the tracking cache (:func:`replicate.tracking_cache.fitter_for`)."""
     from replicate import tracking_cache
 
-    tracking_cache.build_model(video, annotations, cache_dir=cache_dir)
+    tracking_cache.fitter_for(video, annotations, cache_dir=cache_dir)
 
 
-def track(video: str, annotations: str, take: str, take_annotations: str, cache_dir: str) -> None:
+def track_job(video: str, annotations: str, take: str, take_annotations: str, cache_dir: str) -> None:
     """Track ``take`` (the video itself or its second take) from its first annotated frame with
     the AAM of ``video`` into the tracking cache, as the per-video page does."""
     from replicate import tracking_cache
     from replicate.landmarks import read_annotation_folder
 
-    fitter, key, _ = tracking_cache.build_model(video, annotations, cache_dir=cache_dir)
+    fitter, key, _ = tracking_cache.fitter_for(video, annotations, cache_dir=cache_dir)
     frames, shapes = read_annotation_folder(take_annotations)
     tracking_cache.track(fitter, key, take, int(frames[0]), shapes[0], cache_dir=cache_dir)
 
 
-def accuracy(video: str, annotations: str, cache_dir: str) -> None:
+def accuracy_job(video: str, annotations: str, cache_dir: str) -> None:
     """The appearance page's accuracy check on a real clip, into the tracking cache."""
     from replicate import tracking_cache
 
@@ -213,10 +213,10 @@ def tracking_jobs(data_dir: Path, clips: dict, cache_dir: Path) -> list[Job]:
     jobs = []
     for name, v, a, takes, marks in sorted(videos, key=lambda x: -Path(x[1]).stat().st_size):
         jobs += marks
-        jobs.append(Job(f"model {name}", build_model, (v, a, cache), tuple(j.name for j in marks[:1])))
-        jobs += [Job(f"track {t}", track, (v, a, tv, ta, cache), (f"model {name}",)) for t, tv, ta in takes]
+        jobs.append(Job(f"model {name}", model_job, (v, a, cache), tuple(j.name for j in marks[:1])))
+        jobs += [Job(f"track {t}", track_job, (v, a, tv, ta, cache), (f"model {name}",)) for t, tv, ta in takes]
         if marks:
-            jobs.append(Job(f"accuracy {name}", accuracy, (v, clips[name][2], cache), (marks[1].name,)))
+            jobs.append(Job(f"accuracy {name}", accuracy_job, (v, clips[name][2], cache), (marks[1].name,)))
     return jobs
 
 

@@ -30,11 +30,11 @@ from .errors import InputError
 from .pipeline import MODELS, fit_models, generate, score, significance
 
 __all__ = ["evaluate", "fit", "run_seed", "assemble", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
-           "KINDS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES", "SEED_RANGE"]
+           "OVERLAPS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES", "SEED_RANGE"]
 
 #: Share of the frames the models are trained on, for held-out scores without a second take.
 TRAIN_SHARE = 0.6
-KINDS = ("position", "speed")
+OVERLAPS = ("position", "speed")
 #: A group the VLMM misses with at least this probability in a generated trajectory is rare.
 RARE = 0.05
 #: Modes of the generated trajectories whose spread is compared with the training's (``dispersion``).
@@ -78,7 +78,7 @@ def miss_probabilities(vlmm, n_labels: int, n_sequences: int = 200, rng=None) ->
 def _summary(results: list[dict]) -> dict:
     """Scores over seeds: the first seed's µ ± σ, the µ of every seed, their spread, per-pair means."""
     out = {}
-    for kind in KINDS:
+    for kind in OVERLAPS:
         mus = np.array([r[kind].mu for r in results])
         out[kind] = {"mu": float(results[0][kind].mu), "sigma": float(results[0][kind].sigma),
                      "mu_seeds": mus.tolist(), "mean": float(mus.mean()),
@@ -91,7 +91,7 @@ def _table(scores: dict[str, list[dict]]) -> dict:
     """Summaries of every generator, with the paired test of ours against AR(2) on each kind
     (None without an AR(2))."""
     table = {m: _summary(r) for m, r in scores.items() if r}
-    for kind in KINDS:
+    for kind in OVERLAPS:
         if "ar2" not in table:
             table["ours"][kind]["p_vs_ar2"] = None
             continue

@@ -40,7 +40,7 @@ import numpy as np
 from . import __version__
 from .compare import Overlap
 from .errors import InputError
-from .evaluation import KINDS, Fitted, assemble, fit, run_seed
+from .evaluation import OVERLAPS, Fitted, assemble, fit, run_seed
 from .hashing import file_digest, folder_digest, json_key, sources_digest
 from .io import remove_stale_temporaries, write_bytes_atomic, write_npz_atomic, write_text_atomic
 from .outputs import MARKER, output_folder, prepare_output
@@ -574,7 +574,7 @@ def _tables(sweep: Sweep, tasks: dict, out: Path, failures: dict):
                     continue
                 record = _read_json(_folder(out, "seed", t.key) / "record.json")
                 for m in MODELS:
-                    for kind in KINDS:
+                    for kind in OVERLAPS:
                         value = {side: record["scores"][side].get(m, {}).get(kind, {}).get("mu", np.nan)
                                  for side in ("training", "heldout")}
                         if np.isnan(value["training"]) and np.isnan(value["heldout"]):
@@ -592,7 +592,7 @@ def _tables(sweep: Sweep, tasks: dict, out: Path, failures: dict):
                 "not run"))
             for (m, measure), values in seed_values.items():
                 p = {side: results["scores"][side]["ours"][measure].get("p_vs_ar2")
-                     if results is not None and m == "ours" and measure in KINDS and "ours" in results["scores"][side]
+                     if results is not None and m == "ours" and measure in OVERLAPS and "ours" in results["scores"][side]
                      else None for side in ("training", "heldout")}
                 summary.append({**head, "generator": m, "measure": measure, "seeds": len(values),
                                 **{f"{side}_{stat}": f(np.array([x[side] for x in values], float))
@@ -601,7 +601,7 @@ def _tables(sweep: Sweep, tasks: dict, out: Path, failures: dict):
                                 "error": error})
             if results is not None:
                 for side, ref in (("training", "take2"), ("heldout", "replay")):
-                    for kind in KINDS:
+                    for kind in OVERLAPS:
                         if ref in results["scores"][side]:
                             mu = results["scores"][side][ref][kind]["mu"]
                             summary.append({**head, "generator": ref, "measure": kind, "seeds": 1,

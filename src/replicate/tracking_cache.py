@@ -30,11 +30,11 @@ from .aam import AAMFitter, TrackResult
 from .hashing import file_digest, json_key, sources_digest
 from .io import read_archive, save_model
 
-__all__ = ["Tracked", "build_model", "track", "track_video", "track_take", "accuracy_between_annotations",
+__all__ = ["Tracked", "fitter_for", "track", "track_video", "track_take", "accuracy_between_annotations",
            "prune", "code_digest"]
 
 #: The archive kinds of the entries.
-KINDS = {"model": "CachedAAM", "track": "CachedTrack", "accuracy": "CachedAccuracy"}
+ENTRY_KINDS = {"model": "CachedAAM", "track": "CachedTrack", "accuracy": "CachedAccuracy"}
 
 
 @dataclass
@@ -138,7 +138,7 @@ def _track_from(arrays: dict) -> TrackResult:
     return TrackResult(**{f: arrays[f] for f in TrackResult.__dataclass_fields__})
 
 
-def build_model(video, annotations, index_base: int = 0, cache_dir=None) -> tuple[AAMFitter, str | None, float]:
+def fitter_for(video, annotations, index_base: int = 0, cache_dir=None) -> tuple[AAMFitter, str | None, float]:
     """The AAM of :func:`replicate.aam.build_from_annotations` (its capacity validated on the
     annotations), kept in ``cache_dir`` (None: computed, not kept).
 
@@ -163,14 +163,14 @@ def build_model(video, annotations, index_base: int = 0, cache_dir=None) -> tupl
     else:
         key = _key(what="model", video=file_digest(video), annotations=_annotations_digest(annotations, index_base),
                    index_base=index_base)
-        arrays, meta, _ = _entry(cache_dir, key, KINDS["model"], compute)
+        arrays, meta, _ = _entry(cache_dir, key, ENTRY_KINDS["model"], compute)
     return AAMFitter.from_arrays(arrays, meta["aam"]), key, float(meta["seconds"])
 
 
 def track(fitter: AAMFitter, model_key: str | None, video, start: int, first_shape,
           cache_dir=None) -> tuple[TrackResult, float, float, bool]:
     """:func:`replicate.pipeline.track_from` with the model of entry ``model_key``
-    (:func:`build_model`), kept in ``cache_dir`` under the key of the model, the video and the
+    (:func:`fitter_for`), kept in ``cache_dir`` under the key of the model, the video and the
     start (None, or no ``model_key``: computed, not kept).
 
     Returns
@@ -196,7 +196,7 @@ def track(fitter: AAMFitter, model_key: str | None, video, start: int, first_sha
     else:
         key = _key(what="track", model=model_key, video=file_digest(video), start=int(start),
                    first_shape=hashlib.sha256(first_shape.tobytes()).hexdigest())
-        arrays, meta, loaded = _entry(cache_dir, key, KINDS["track"], compute)
+        arrays, meta, loaded = _entry(cache_dir, key, ENTRY_KINDS["track"], compute)
     return _track_from(arrays), float(meta["fps"]), float(meta["seconds"]), loaded
 
 
@@ -205,7 +205,7 @@ def track_video(video, annotations, index_base: int = 0, cache_dir=None) -> Trac
     frame from the first annotated one), kept in ``cache_dir`` (None: computed, not kept)."""
     from .landmarks import read_annotation_folder
 
-    fitter, key, build_s = build_model(video, annotations, index_base, cache_dir)
+    fitter, key, build_s = fitter_for(video, annotations, index_base, cache_dir)
     frames, shapes = read_annotation_folder(annotations, index_base)
     result, fps, track_s, loaded = track(fitter, key, video, int(frames[0]), shapes[0], cache_dir)
     return Tracked(fitter, result, fps, key, {"build": build_s, "track": track_s}, loaded)
@@ -232,4 +232,4 @@ def accuracy_between_annotations(video, annotations, every: int = 10, index_base
         return compute()[1]["accuracy"]
     key = _key(what="accuracy", video=file_digest(video), annotations=_annotations_digest(annotations, index_base),
                every=every, index_base=index_base)
-    return dict(_entry(cache_dir, key, KINDS["accuracy"], compute)[1]["accuracy"])
+    return dict(_entry(cache_dir, key, ENTRY_KINDS["accuracy"], compute)[1]["accuracy"])
