@@ -323,7 +323,8 @@ def test_more_groups_than_pieces(source):
 def test_the_units_of_the_trajectory_do_not_matter(source, scale):
     """AAM parameter units are arbitrary: rescaling the trajectory rescales what is generated and
     changes no score (mean shift, grouping and the timing weight work relative to the data)."""
-    from replicate.pipeline import fit_models, generate, score
+    from replicate.compare import compare
+    from replicate.pipeline import fit_models, generate
 
     Y = source[0]
     base, scaled = fit_models(Y, FPS), fit_models(scale * Y, FPS)
@@ -332,7 +333,7 @@ def test_the_units_of_the_trajectory_do_not_matter(source, scale):
     a, b = generate(base, 1500, seed=3), generate(scaled, 1500, seed=3)
     for m in ("ours", "ours_no_residuals", "ar2", "iid"):
         np.testing.assert_allclose(b[m], scale * a[m], rtol=1e-6, atol=1e-9 * scale, err_msg=m)
-        sa, sb = score(Y, a[m]), score(scale * Y, b[m])
+        sa, sb = compare(Y, a[m]), compare(scale * Y, b[m])
         assert sb["position"].mu == pytest.approx(sa["position"].mu, abs=1e-9)
         assert sb["speed"].mu == pytest.approx(sa["speed"].mu, abs=1e-9)
 

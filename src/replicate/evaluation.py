@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import findings, measures
-from .compare import Overlap
+from .compare import Overlap, compare, paired_test
 from .errors import InputError
-from .pipeline import MODELS, fit_models, generate, score, significance
+from .pipeline import MODELS, fit_models, generate
 
 __all__ = ["evaluate", "fit", "run_seed", "assemble", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
            "OVERLAPS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES", "SEED_RANGE"]
@@ -98,7 +98,7 @@ def _table(scores: dict[str, list[dict]]) -> dict:
         pairs = scores["ours"][0][kind].pairs
         a = Overlap.from_pairs(np.array(table["ours"][kind]["per_pair_mean"]), pairs)
         b = Overlap.from_pairs(np.array(table["ar2"][kind]["per_pair_mean"]), pairs)
-        table["ours"][kind]["p_vs_ar2"] = significance(a, b)
+        table["ours"][kind]["p_vs_ar2"] = float(paired_test(a, b)[1])
     return table
 
 
@@ -187,11 +187,11 @@ def run_seed(fitted: Fitted, Y: np.ndarray, fps: float, seed: int, *, reference:
     Y = np.asarray(Y, float)
     targets = {"training": Y} if reference is None else {"training": Y, "heldout": np.asarray(reference, float)}
     gen = generate(fitted.models, len(Y), seed, junction=junction)
-    scores = {t: {m: score(T, gen[m], pairs=pairs) for m in MODELS if m in gen} for t, T in targets.items()}
+    scores = {t: {m: compare(T, gen[m], pairs=pairs) for m in MODELS if m in gen} for t, T in targets.items()}
     if fitted.split is not None:
         train, held = Y[:fitted.n_train], Y[fitted.n_train:]
         split = generate(fitted.split, len(train), seed, junction=junction)
-        scores["heldout"] = {m: score(held, split[m], pairs=pairs) for m in MODELS if m in split}
+        scores["heldout"] = {m: compare(held, split[m], pairs=pairs) for m in MODELS if m in split}
     record = {"seed": seed, "scores": scores, "measures": _measures(gen, Y, fps),
               "modes": {m: gen[m][:, :DISPERSION_MODES] for m in MODELS if m in gen},
               "drawn": gen["labels"][gen["starts"]]}
@@ -331,7 +331,7 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
     if fitted.split is None:
         train, held = Y, np.asarray(reference, float)
         heldout = {"kind": "second take", "train_frames": len(Y), "heldout_frames": len(held)}
-        scores["training"]["take2"] = [score(Y, held, pairs=pairs)]
+        scores["training"]["take2"] = [compare(Y, held, pairs=pairs)]
     else:
         n = fitted.n_train
         train, held = Y[:n], Y[n:]
@@ -339,7 +339,7 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
         if "ar2" not in fitted.split:
             heldout["note"] = (f"the AR(2) fit to the first {n} frames is unstable (its simulation would "
                                "diverge), so AR(2) has no held-out score")
-    scores["heldout"]["replay"] = [score(held, train, pairs=pairs)]
+    scores["heldout"]["replay"] = [compare(held, train, pairs=pairs)]
     bm = fitted.models["behaviour"]
     sizes = np.bincount(bm.labels_, minlength=bm.n_groups_)
     per_seed = {k: [float(r["measures"][k]) for r in records] for k in records[0]["measures"]}

@@ -19,13 +19,12 @@ import numpy as np
 from .aam import AAMFitter, AAMTracker, TrackResult, build_from_annotations
 from .baselines import AR2, GaussianIID
 from .behaviour import BehaviourModel
-from .compare import compare, paired_test
 from .errors import InputError
 from .io import read_archive, read_model, save_model, write_text_atomic
 from .video import VideoReader, VideoWriter
 
 __all__ = ["BASELINES", "track_video", "track_from", "tracking_report", "save_trajectory", "load_trajectory",
-           "load_tracked_fitter", "min_frames", "require_frames", "fit_models", "generate", "score", "significance",
+           "load_tracked_fitter", "min_frames", "require_frames", "fit_models", "generate",
            "render_trajectory", "write_results",
            "MODELS"]
 
@@ -284,17 +283,6 @@ def generate(models: dict, n_frames: int, seed: int, junction: str = "smooth") -
     return {**out, **{name: models[name].sample(n_frames, rng=seed)[0] for name in BASELINES if name in models}}
 
 
-def score(Y: np.ndarray, generated: np.ndarray, pairs: str = "upper") -> dict:
-    """Position and speed overlaps of a generated trajectory with the reference ``Y``.
-
-    Returns
-    -------
-    dict
-        ``{"position": Overlap, "speed": Overlap}`` (:func:`replicate.compare.compare`).
-    """
-    return compare(Y, generated, pairs=pairs)
-
-
 def render_trajectory(fitter: AAMFitter, Y: np.ndarray, T: np.ndarray, size: tuple[int, int], path,
                       fps: float, gain: float = 40.0, offset: float = 128.0, background: np.ndarray | None = None,
                       progress: bool = False) -> Path:
@@ -438,10 +426,4 @@ def write_results(path, results: dict, *, indent: int | None = 1) -> None:
     """Write a results dict as JSON atomically (numpy values converted); ``indent=None`` writes
     it on one line, through the json module's C encoder (several times faster for large dicts)."""
     write_text_atomic(path, json.dumps(results, indent=indent, cls=_Encoder))
-
-
-def significance(ours, ar2) -> float:
-    """p-value of the one-sided paired Wilcoxon test that ours overlaps more than AR(2) (per pair)."""
-    return float(paired_test(ours, ar2)[1])
-
 
