@@ -197,24 +197,33 @@ def _digest(X: np.ndarray) -> tuple:
     return X.shape, X.dtype.str, hashlib.sha256(np.ascontiguousarray(X).tobytes()).hexdigest()
 
 
-def _reference(R: np.ndarray, pairs: str) -> tuple:
-    """The grid of the reference ``R`` and its occupied cells, computed once per reference:
-    ``(I, J, edges, n_bins, offset, cells, counts, pair of each cell)``."""
-    key = (_digest(R), pairs)
-    if key in _references:
-        _references.move_to_end(key)
-        return _references[key]
-    I, J = _pair_indices(R.shape[1], pairs)
-    edges = bin_edges(R)
-    n_bins = np.array([len(e) + 1 for e in edges])        # n_j in range + 2 overflow
-    size = n_bins[I] * n_bins[J]
-    offset = np.cumsum(size) - size
-    grid = (I, J, edges, n_bins, offset)
-    cells, counts = np.unique(_cells(R, *grid), return_counts=True)
-    _references[key] = (*grid, cells, counts, np.searchsorted(offset, cells, side="right") - 1)
-    while len(_references) > KEPT_REFERENCES:
-        _references.popitem(last=False)
-    return _references[key]
+def _kept(cache: OrderedDict, key, limit: int, compute):
+    """``cache[key]``, computed by ``compute()`` when absent; the cache keeps its ``limit``
+    most recently used entries."""
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    cache[key] = value = compute()
+    while len(cache) > limit:
+        cache.popitem(last=False)
+    return value
+
+
+def _reference(R: np.ndarray, pairs: str, digest: tuple | None = None) -> tuple:
+    """The grid of the reference ``R`` and its occupied cells, computed once per reference
+    (``digest``: ``R``'s :func:`_digest`, when the caller has it): ``(I, J, edges, n_bins,
+    offset, cells, counts, pair of each cell)``."""
+    def compute():
+        I, J = _pair_indices(R.shape[1], pairs)
+        edges = bin_edges(R)
+        n_bins = np.array([len(e) + 1 for e in edges])        # n_j in range + 2 overflow
+        size = n_bins[I] * n_bins[J]
+        offset = np.cumsum(size) - size
+        grid = (I, J, edges, n_bins, offset)
+        cells, counts = np.unique(_cells(R, *grid), return_counts=True)
+        return (*grid, cells, counts, np.searchsorted(offset, cells, side="right") - 1)
+
+    return _kept(_references, (digest or _digest(R), pairs), KEPT_REFERENCES, compute)
 
 
 def _cells(X: np.ndarray, I, J, edges, n_bins, offset) -> np.ndarray:
@@ -223,12 +232,12 @@ def _cells(X: np.ndarray, I, J, edges, n_bins, offset) -> np.ndarray:
     return c[:, I] * n_bins[J] + c[:, J] + offset
 
 
-def _overlap(R: np.ndarray, G: np.ndarray, pairs: str) -> Overlap:
+def _overlap(R: np.ndarray, G: np.ndarray, pairs: str, digest: tuple | None = None) -> Overlap:
     d = R.shape[1]
     if G.shape[1] != d:
         raise InputError(f"generated has d={G.shape[1]} dimensions but reference has d={d}; "
                          f"both must describe the same parameters")
-    I, J, edges, n_bins, offset, ref_keys, ref_counts, ref_pair = _reference(R, pairs)
+    I, J, edges, n_bins, offset, ref_keys, ref_counts, ref_pair = _reference(R, pairs, digest)
     # only cells the reference occupies contribute to sum sqrt(p q): the generated points are
     # counted there, by a dense count over a run of pairs' grids at a time (a sort of every
     # (point, pair) cell took half of V3's evaluation); the counts are divided by all points, so
@@ -354,17 +363,16 @@ def compare(reference, generated, pairs: str = "upper", lengths=None,
     """
     R = as_trajectory(reference, "reference", min_frames=2)
     G = as_trajectory(generated, "generated", min_frames=2)
-    key = (_digest(R), _digest(G), pairs, None if lengths is None else tuple(np.ravel(lengths).tolist()),
+    digest = _digest(R)
+
+    def compute():
+        speeds = [as_trajectory(speed(X, n), f"the speeds of {name} (3 frames in a sequence give 2)", 2)
+                  for X, n, name in ((R, lengths, "reference"), (G, generated_lengths, "generated"))]
+        return {"position": _overlap(R, G, pairs, digest), "speed": _overlap(*speeds, pairs)}
+
+    key = (digest, _digest(G), pairs, None if lengths is None else tuple(np.ravel(lengths).tolist()),
            None if generated_lengths is None else tuple(np.ravel(generated_lengths).tolist()))
-    if key in _scores:
-        _scores.move_to_end(key)
-        return dict(_scores[key])
-    speeds = [as_trajectory(speed(X, n), f"the speeds of {name} (3 frames in a sequence give 2)", 2)
-              for X, n, name in ((R, lengths, "reference"), (G, generated_lengths, "generated"))]
-    _scores[key] = {"position": _overlap(R, G, pairs), "speed": _overlap(*speeds, pairs)}
-    while len(_scores) > KEPT_SCORES:
-        _scores.popitem(last=False)
-    return dict(_scores[key])
+    return dict(_kept(_scores, key, KEPT_SCORES, compute))
 
 
 def paired_test(a: Overlap, b: Overlap) -> tuple[float, float]:

@@ -142,9 +142,13 @@ class AAMFitter(RequiresFit):
         r : (n_samples,) float64 ndarray
         gain, offset : float
         """
-        shift = None if origin is None else np.tile(np.asarray(origin, np.float32), self.model.frame_.n_samples)
-        r, _, gain, offset = self._residual(grey, c, T, shift)
+        r, _, gain, offset = self._residual(grey, c, T, self._shift(origin))
         return r, gain, offset
+
+    def _shift(self, origin: tuple[int, int] | None) -> np.ndarray | None:
+        """A window's origin as :meth:`_residual` takes it: ``(x, y)`` float32 repeated for every
+        sample, ``(2 n_samples,)``; None for the whole frame."""
+        return None if origin is None else np.tile(np.asarray(origin, np.float32), self.model.frame_.n_samples)
 
     def _residual(self, grey: np.ndarray, c: np.ndarray, T: np.ndarray,
                   shift: np.ndarray | None) -> tuple[np.ndarray, float, float, float]:
@@ -267,7 +271,7 @@ class AAMFitter(RequiresFit):
         iters = self.max_iterations if max_iterations is None else max_iterations
         c, T = np.asarray(c0, float), np.asarray(T0, float)
         bound = self.clamp * self.model.param_std_
-        shift = None if origin is None else np.tile(np.asarray(origin, np.float32), self.model.frame_.n_samples)
+        shift = self._shift(origin)
         r, err, gain, offset = self._residual(grey, c, T, shift)
         if err != err:
             return None
