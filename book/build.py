@@ -14,7 +14,7 @@ on a shared machine the CPU seconds are the work, the wall seconds include the w
    images, ...) at the same relative path, and the repo-root ``_static/`` if there is one (without
    its ``videos/``, which notebooks fill).
 2. **Track.** Every appearance model and trajectory the pages use is computed once into the
-   tracking cache ``_build/cache/`` (:mod:`replicate.tracking_cache`, keyed by the hashes of the
+   tracking cache ``_build/cache/`` (:mod:`replicate.tracking`, keyed by the hashes of the
    videos, the annotations, the settings and the code): per video its AAM (capacity validated on
    its annotations), then its tracking and its second take's at once; per real clip dlib's
    marks and the appearance page's accuracy check. Jobs run ``--workers`` at a time (default:
@@ -170,28 +170,28 @@ def real_runs(src: Path, real_dir: Path | None, clips: dict, book_params: dict) 
 
 
 def model_job(video: str, annotations: str, cache_dir: str) -> None:
-    """Build a video's AAM into the tracking cache (:func:`replicate.tracking_cache.fitter_for`)."""
-    from replicate import tracking_cache
+    """Build a video's AAM into the tracking cache (:func:`replicate.tracking.fitter_for`)."""
+    from replicate import tracking
 
-    tracking_cache.fitter_for(video, annotations, cache_dir=cache_dir)
+    tracking.fitter_for(video, annotations, cache_dir=cache_dir)
 
 
 def track_job(video: str, annotations: str, take: str, take_annotations: str, cache_dir: str) -> None:
     """Track ``take`` (the video itself or its second take) from its first annotated frame with
     the AAM of ``video`` into the tracking cache, as the per-video page does."""
-    from replicate import tracking_cache
+    from replicate import tracking
     from replicate.landmarks import read_annotation_folder
 
-    fitter, key, _ = tracking_cache.fitter_for(video, annotations, cache_dir=cache_dir)
+    fitter, key, _ = tracking.fitter_for(video, annotations, cache_dir=cache_dir)
     frames, shapes = read_annotation_folder(take_annotations)
-    tracking_cache.track(fitter, key, take, int(frames[0]), shapes[0], cache_dir=cache_dir)
+    tracking.track(fitter, key, take, int(frames[0]), shapes[0], cache_dir=cache_dir)
 
 
 def accuracy_job(video: str, annotations: str, cache_dir: str) -> None:
     """The appearance page's accuracy check on a real clip, into the tracking cache."""
-    from replicate import tracking_cache
+    from replicate import tracking
 
-    tracking_cache.accuracy_between_annotations(video, annotations, every=REAL_BUILD_EVERY, cache_dir=cache_dir)
+    tracking.accuracy_between_annotations(video, annotations, every=REAL_BUILD_EVERY, cache_dir=cache_dir)
 
 
 def tracking_jobs(data_dir: Path, clips: dict, cache_dir: Path) -> list[Job]:
@@ -470,10 +470,10 @@ def main(argv=None) -> int:
             with stage(f"track (every AAM and trajectory, {workers} workers)"):
                 started = time.time()
                 # imported once here: the jobs' forked processes inherit it instead of importing it each
-                import replicate.tracking_cache  # noqa: F401
+                import replicate.tracking  # noqa: F401
 
                 run_jobs(tracking_jobs(data_dir, clips, out / "cache"), workers, on_done=_log_job(""))
-                from replicate.tracking_cache import prune
+                from replicate.tracking import prune
 
                 for path in prune(out / "cache", started):
                     log(f"removed the unused cache entry {path.name}")

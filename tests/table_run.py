@@ -118,21 +118,24 @@ def run(workdir: Path, annotation_draw: int | None = None) -> dict:
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context(start_method())) as pool:
         for done in [pool.submit(_execute, s, label, workdir) for s, label, _ in VIDEOS[::-1]]:
             done.result()
-    return {s: json.loads((workdir / "results" / f"{s}.json").read_text()) for s, _, _ in VIDEOS}
+    return load(workdir)
+
+
+def load(workdir: Path) -> dict:
+    """Every video's :class:`~replicate.results.Evaluation`, from the runs saved under ``workdir/results``."""
+    from replicate.results import Evaluation
+
+    return {s: Evaluation.from_json(Path(workdir) / "results" / s / "results.json") for s, _, _ in VIDEOS}
 
 
 def table(results: dict) -> dict:
-    """Every video's cells: ``{video: {cell: Estimate}}`` (:func:`replicate.findings.cells`)."""
-    from replicate.findings import cells
-
-    return {s: cells(r) for s, r in results.items()}
+    """Every video's cells: ``{video: {cell: Estimate}}`` (:meth:`replicate.results.Evaluation.cells`)."""
+    return {s: r.cells() for s, r in results.items()}
 
 
 def verdicts(results: dict) -> dict:
-    """Every video's verdicts: ``{video: {claim: Finding}}`` (:func:`replicate.findings.findings`)."""
-    from replicate.findings import findings
-
-    return {s: findings(r) for s, r in results.items()}
+    """Every video's verdicts: ``{video: {claim: Finding}}`` (:meth:`replicate.results.Evaluation.findings`)."""
+    return {s: r.findings() for s, r in results.items()}
 
 
 def noise_member(workdir: Path, draw: int) -> dict:
@@ -141,16 +144,16 @@ def noise_member(workdir: Path, draw: int) -> dict:
     import numpy as np
 
     from replicate.evaluation import evaluate
+    from replicate.run import load_run
 
     out = {}
     for s, _, _ in VIDEOS:
-        r = json.loads((workdir / "results" / f"{s}.json").read_text())
-        with np.load(workdir / "results" / f"{s}-trajectories.npz") as z:
-            Y, take2 = z["training"], z["take2"]
+        saved = load_run(workdir / "results" / s)
+        Y, take2 = saved.trajectories["training"], saved.trajectories["reference"]
         rng = np.random.default_rng([draw, len(Y)])
         jitter = lambda X: X + NOISE * X.std(axis=0) * rng.standard_normal(X.shape)
-        p = r["params"]
-        out[s], _, _ = evaluate(jitter(Y), r["fps"], reference=jitter(take2), n_seeds=p["n_seeds"], seed=p["seed"],
+        p = saved.evaluation.params
+        out[s], _, _ = evaluate(jitter(Y), saved.fps, reference=jitter(take2), n_seeds=p["n_seeds"], seed=p["seed"],
                                 pairs=p["pairs"], junction=p["junction"])
     return out
 
@@ -161,11 +164,8 @@ def record(workdir: Path) -> dict:
 
     from replicate.findings import Z_TOLERANCE, across_machines, deviations
 
-    from replicate.io import write_text_atomic
-
     workdir = Path(workdir)
-    done = lambda sub: all((sub / "results" / f"{s}.json").is_file() for s, _, _ in VIDEOS)
-    load = lambda sub: {s: json.loads((sub / "results" / f"{s}.json").read_text()) for s, _, _ in VIDEOS}
+    done = lambda sub: all((sub / "results" / s / "results.json").is_file() for s, _, _ in VIDEOS)
     # a member whose results are in the folder already is read, so that an interrupted record resumes
     members = {"reference": load(workdir / "reference") if done(workdir / "reference") else run(workdir / "reference")}
     for i, (name, env) in enumerate(ENSEMBLE):
@@ -178,9 +178,9 @@ def record(workdir: Path) -> dict:
         sub = workdir / f"noise{draw}"
         print(f"[expected] ensemble: trajectory noise, draw {draw}", file=sys.stderr)
         if not done(sub):
-            (sub / "results").mkdir(parents=True, exist_ok=True)
             for s, r in noise_member(workdir / "reference", draw).items():
-                write_text_atomic(sub / "results" / f"{s}.json", json.dumps(r))
+                (sub / "results" / s).mkdir(parents=True, exist_ok=True)
+                r.to_json(sub / "results" / s / "results.json")
         members[f"trajectory noise {draw}"] = load(sub)
     tables = {name: table(r) for name, r in members.items()}
     ref = tables["reference"]

@@ -6,7 +6,7 @@ import pytest
 from replicate.ar import fit_ar2
 from replicate.baselines import AR2, GaussianIID
 from replicate.errors import InputError, NotFittedError
-from replicate.pipeline import BASELINES
+from replicate.generators import BASELINES
 
 FPS = 25.0
 

@@ -324,12 +324,12 @@ def test_the_units_of_the_trajectory_do_not_matter(source, scale):
     """AAM parameter units are arbitrary: rescaling the trajectory rescales what is generated and
     changes no score (mean shift, grouping and the timing weight work relative to the data)."""
     from replicate.compare import compare
-    from replicate.pipeline import fit_models, generate
+    from replicate.generators import fit_models, generate
 
     Y = source[0]
     base, scaled = fit_models(Y, FPS), fit_models(scale * Y, FPS)
-    assert scaled["behaviour"].time_weight_ == pytest.approx(scale * base["behaviour"].time_weight_)
-    assert scaled["behaviour"].n_groups_ == base["behaviour"].n_groups_
+    assert scaled["ours"].time_weight_ == pytest.approx(scale * base["ours"].time_weight_)
+    assert scaled["ours"].n_groups_ == base["ours"].n_groups_
     a, b = generate(base, 1500, seed=3), generate(scaled, 1500, seed=3)
     for m in ("ours", "ours_no_residuals", "ar2", "iid"):
         np.testing.assert_allclose(b[m], scale * a[m], rtol=1e-6, atol=1e-9 * scale, err_msg=m)
@@ -427,15 +427,15 @@ def test_held_out_scores_of_a_known_piecewise_process(source):
 
     Y, take2 = source[0], behaviour_source(3000, seed=1)[0]
     results, _, _ = evaluate(Y, FPS, reference=take2, n_seeds=3, n_groups=5, n_neighbours=N_NEIGHBOURS)
-    held, train = results["scores"]["heldout"], results["scores"]["training"]
-    assert results["heldout"] == {"kind": "second take", "train_frames": 3000, "heldout_frames": 3000}
-    assert held["ours"]["position"]["mean"] > train["take2"]["position"]["mean"] - 0.05
-    assert held["ours"]["position"]["mean"] > held["ar2"]["position"]["mean"] + 0.3
-    assert held["ours"]["position"]["p_vs_ar2"] < 0.05
-    np.testing.assert_allclose(results["dispersion"]["ours"], 1, atol=0.15)
-    assert results["memorisation"]["ours"] <= 2 * results["memorisation"]["reference"] + 0.01
-    assert results["groups"]["visited"] == 5 and results["memorisation"]["singleton_pieces"] == 0
-    assert results["groups"]["unexpected_unvisited"] == []
+    held, train = results.table("heldout"), results.table("training")
+    assert results.heldout == {"kind": "second take", "train_frames": 3000, "heldout_frames": 3000}
+    assert held["ours"]["position"].mean > train["take2"]["position"].mean - 0.05
+    assert held["ours"]["position"].mean > held["ar2"]["position"].mean + 0.3
+    assert held["ours"]["position"].p_vs_ar2 < 0.05
+    np.testing.assert_allclose(results.dispersion["ours"], 1, atol=0.15)
+    assert results.memorisation["ours"] <= 2 * results.memorisation["reference"] + 0.01
+    assert results.groups["visited"] == 5 and results.memorisation["singleton_pieces"] == 0
+    assert results.groups["unexpected_unvisited"] == []
 
 
 def test_miss_probabilities_of_a_rare_label():
@@ -455,12 +455,11 @@ def test_held_out_without_a_second_take_splits_the_video(source):
     from replicate.evaluation import evaluate
 
     results, models, first = evaluate(source[0], FPS, n_seeds=2, n_groups=5, n_neighbours=N_NEIGHBOURS)
-    assert results["heldout"] == {"kind": "split", "train_frames": 1800, "heldout_frames": 1200}
-    assert set(results["scores"]["heldout"]) == {"ours", "ours_no_residuals", "ar2", "iid", "replay"}
-    assert "take2" not in results["scores"]["training"] and len(first["ours"]) == 3000
-    assert len(results["scores"]["training"]["ours"]["speed"]["mu_seeds"]) == 2
-    json_safe = __import__("json").dumps(results)
-    assert "NaN" not in json_safe
+    assert results.heldout == {"kind": "split", "train_frames": 1800, "heldout_frames": 1200}
+    assert set(results.generators("heldout")) == {"ours", "ours_no_residuals", "ar2", "iid", "replay"}
+    assert "take2" not in results.generators("training") and len(first["ours"]) == 3000
+    assert results.score("training", "ours", "speed").n == 2
+    assert "NaN" not in results.to_json()
 
 
 def test_a_given_segmentation_cuts_more_dimensions_where_it_cut_the_first(model, source):

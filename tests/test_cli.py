@@ -40,32 +40,34 @@ def test_run_writes_everything(clip, tmp_path):
     r = replicate("run", clip / "video.mp4", "--annotations", clip / "annotations", "--out", out,
                   "--seconds", "2", "--quiet")
     assert r.returncode == 0, r.stderr
-    results = json.loads((out / "results.json").read_text())
-    assert results["frames"] == 317
+    from replicate.results import Evaluation
+
+    results = Evaluation.from_json(out / "results.json")
+    assert results.frames == 317
     for side in ("training", "heldout"):                   # held out: the last 40%, models refitted
-        s = results["scores"][side]
-        assert s["ours"]["position"]["mean"] > s["ar2"]["position"]["mean"], side
-    assert results["heldout"] == {"kind": "split", "train_frames": 190, "heldout_frames": 127}
-    for name in ("generated-ours.mp4", "generated-ar2.mp4", "trajectories.npz", "aam.npz", "behaviour.npz", "ar2.npz", ".replicate-output.json"):
+        s = results.table(side)
+        assert s["ours"]["position"].mean > s["ar2"]["position"].mean, side
+    assert results.heldout == {"kind": "split", "train_frames": 190, "heldout_frames": 127}
+    for name in ("generated-ours.mp4", "generated-ar2.mp4", "trajectories.npz", "aam.npz", "ours.npz", "ar2.npz", ".replicate-output.json"):
         assert (out / name).is_file(), name
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result"]
-    assert results["tracking"]["warning"] is None and results["tracking"]["global_searches"] == 0
-    assert results["tracking"]["capacity"]["how"] == "validated"
+    assert results.tracking["warning"] is None and results.tracking["global_searches"] == 0
+    assert results.tracking["capacity"]["how"] == "validated"
     # compare reads the run's trajectories: training against ours by default, or any by name
     traj = out / "trajectories.npz"
     ours = json.loads(replicate("compare", traj, traj, "--json").stdout)
-    assert ours["position"]["mu"] == pytest.approx(results["scores"]["training"]["ours"]["position"]["mu"])
+    assert ours["position"]["mu"] == pytest.approx(results.score("training", "ours", "position").mu)
     ar2 = json.loads(replicate("compare", traj, f"{traj}:ar2", "--json").stdout)
-    assert ar2["speed"]["mu"] == pytest.approx(results["scores"]["training"]["ar2"]["speed"]["mu"])
+    assert ar2["speed"]["mu"] == pytest.approx(results.score("training", "ar2", "speed").mu)
     plain = json.loads(replicate("compare", f"{traj}:training", f"{traj}:ours_no_residuals", "--json").stdout)
-    assert plain["speed"]["mu"] == pytest.approx(results["scores"]["training"]["ours_no_residuals"]["speed"]["mu"])
+    assert plain["speed"]["mu"] == pytest.approx(results.score("training", "ours_no_residuals", "speed").mu)
     r = replicate("compare", traj, f"{traj}:take3")
     assert r.returncode == 2 and "'take3' is not one" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
 def test_the_pieces_chain(clip, tmp_path):
     from replicate.compare import compare
-    from replicate.pipeline import load_tracked_fitter, load_trajectory
+    from replicate.archives import load_tracked_fitter, load_trajectory
 
     traj, model, gen = tmp_path / "traj.npz", tmp_path / "model", tmp_path / "gen.npz"
     assert replicate("track", clip / "video.mp4", "--annotations", clip / "annotations", "--out", traj, "--quiet").returncode == 0
@@ -116,7 +118,7 @@ def test_report_builds_html(clip, tmp_path):
     assert r.returncode == 0 and r.stderr == "", r.stderr          # --quiet: no kernel or ffmpeg noise
     page = (out / "html" / "report.html").read_text()
     assert "Scores" in page and "<video" in page and page.count("<img") >= 4
-    assert json.loads((out / "results" / "video.json").read_text())["frames"] == 317   # named after the file
+    assert json.loads((out / "results" / "video" / "results.json").read_text())["frames"] == 317   # named after the file
 
 
 def test_one_based_names_and_no_frame_zero(clip, tmp_path):
@@ -124,21 +126,21 @@ def test_one_based_names_and_no_frame_zero(clip, tmp_path):
     import shutil as sh
 
     from replicate.aam.evaluate import landmark_errors
-    from replicate.pipeline import track_video
+    from replicate.tracking import track_video
 
     one_based = tmp_path / "one"
     one_based.mkdir()
     for f in sorted((clip / "annotations").glob("*.pts")):
         sh.copy(f, one_based / f"{int(f.stem) + 1:06d}.pts")
     truth = np.load(clip / "landmarks.npy")
-    _, a, _ = track_video(clip / "video.mp4", clip / "annotations")
-    _, b, _ = track_video(clip / "video.mp4", one_based, index_base=1)
+    a = track_video(clip / "video.mp4", clip / "annotations").result
+    b = track_video(clip / "video.mp4", one_based, index_base=1).result
     np.testing.assert_allclose(a.c, b.c)
     late = tmp_path / "late"
     sh.copytree(clip / "annotations", late)
     for f in sorted(late.glob("*.pts"))[:10]:          # the first annotated frame is now 30
         f.unlink()
-    _, c, _ = track_video(clip / "video.mp4", late)
+    c = track_video(clip / "video.mp4", late).result
     assert len(c.c) == len(truth)
     assert landmark_errors(c.shapes, truth).mean() < 0.02          # the first 30 frames tracked backwards
 

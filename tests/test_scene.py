@@ -58,24 +58,24 @@ def test_background_plate_keeps_the_scene_outside_the_face():
 @pytest.fixture(scope="module")
 def tracked_clip(tmp_path_factory):
     from data_synth.generate import render_sequence
-    from replicate import pipeline
+    from replicate.tracking import track_video
 
     out = tmp_path_factory.mktemp("scene") / "no"
     render_sequence("no", out, seed=1, n_frames=200, progress=False)
-    fitter, tracked, fps = pipeline.track_video(out / "video.mp4", out / "annotations")
-    return out, fitter, tracked, fps
+    run = track_video(out / "video.mp4", out / "annotations")
+    return out, run.fitter, run.result, run.fps
 
 
 def test_rendered_videos_have_the_videos_size_and_rate_and_its_scene(tracked_clip, tmp_path):
-    from replicate import pipeline
+    from replicate import rendering
     from replicate.video import VideoReader, VideoWriter
 
     out, fitter, tracked, fps = tracked_clip
     reader = VideoReader(out / "video.mp4")
-    paths = pipeline.render_in_scene(fitter, reader, tracked, {"still": (tracked.c[:30], None)}, tmp_path, fps)
+    paths = rendering.render_in_scene(fitter, reader, tracked, {"still": (tracked.c[:30], None)}, tmp_path, fps)
     video = VideoReader(paths["still"])
     assert (video.size, video.fps, len(video)) == (reader.size, reader.fps, 30)
-    plate = pipeline.scene_of(reader, tracked)["background"]
+    plate = rendering.scene_of(reader, tracked)["background"]
     # the plate through the same codec (its colour conversion shifts levels by a few)
     with VideoWriter(tmp_path / "plate.mp4", fps, reader.size) as w:
         for _ in range(2):
@@ -95,11 +95,11 @@ def test_rendered_videos_have_the_videos_size_and_rate_and_its_scene(tracked_cli
 @pytest.mark.parametrize("own_nodes", [True, False])
 def test_with_the_pose_option_the_face_moves(tracked_clip, tmp_path, own_nodes):
     """Whether appearance and pose are cut at nodes of their own or at the appearance's."""
-    from replicate import pipeline
+    from replicate import generators
 
     out, fitter, tracked, fps = tracked_clip
-    nodes = None if own_nodes else pipeline.fit_models(tracked.c, fps)["behaviour"].segmentation_
-    moving = pipeline.generate_with_pose(tracked.c, tracked.T, fps, 100, seed=0, segmentation=nodes)
+    nodes = None if own_nodes else generators.fit_models(tracked.c, fps)["ours"].segmentation_
+    moving = generators.generate_with_pose(tracked.c, tracked.T, fps, 100, seed=0, segmentation=nodes)
     c, poses = moving["ours"]
     assert c.shape == (100, tracked.c.shape[1]) and poses.shape == (100, 2, 3)
     centres = np.array([fitter.model.shape(ci, p).mean(axis=0) for ci, p in zip(c, poses)])

@@ -79,14 +79,16 @@ def tasks_done(out: Path) -> dict:
 SERIAL = """
 import json, sys
 from pathlib import Path
-from replicate import evaluation, pipeline
+from replicate import evaluation
+from replicate.io import to_json
+from replicate.tracking import track_video
 
 root, results = Path(sys.argv[1]), {}
 for name in sys.argv[2:]:
-    _, tracked, fps = pipeline.track_video(root / name / "video.mp4", root / f"{name}-annotations")
+    run = track_video(root / name / "video.mp4", root / f"{name}-annotations")
     for n_groups, label in ((None, "n_groups=auto junction=smooth"), (3, "n_groups=3 junction=smooth")):
-        results[f"{name} {label}"] = evaluation.evaluate(tracked.c, fps, n_seeds=2, seed=0, n_groups=n_groups)[0]
-print(json.dumps(results, cls=pipeline._Encoder))
+        results[f"{name} {label}"] = evaluation.evaluate(run.result.c, run.fps, n_seeds=2, seed=0, n_groups=n_groups)[0].data
+print(to_json(results))
 """
 
 

@@ -76,4 +76,4 @@ def test_every_group_the_vlmm_expects_is_visited(results):
     """A generated trajectory as long as the training one leaves out only groups that the VLMM
     itself misses in at least 5% of such label sequences."""
     for video, r in results.items():
-        assert r["groups"]["unexpected_unvisited"] == [], video
+        assert r.groups["unexpected_unvisited"] == [], video

@@ -4,8 +4,8 @@ Both follow :class:`replicate.behaviour.BehaviourModel`'s interface, as hmmlearn
 options in the constructor, ``fit(Y, fps, lengths=None)`` returning the fitted generator, and
 ``sample(n_frames, rng=None)`` returning ``(Y, states)``. Neither has hidden states, so
 ``states`` is all zeros; both are stable or not (:meth:`is_stable`), and an unstable one is
-left out of the comparison (:func:`replicate.pipeline.fit_models`). A generator added to
-:data:`replicate.pipeline.BASELINES` joins Table 1.
+left out of the comparison (:func:`replicate.generators.fit_models`). A generator added to
+:data:`replicate.generators.BASELINES` joins Table 1.
 """
 
 from __future__ import annotations

@@ -117,13 +117,13 @@ def markdown_table(rows, header) -> str:
 VERDICT_MARKS = {"holds": "✔ holds", "fails": "✘ fails", "inconclusive": "? inconclusive"}
 
 
-def findings_table(results: dict[str, dict]) -> str:
+def findings_table(results: dict) -> str:
     """A Markdown table of every claim's verdict (rows) on each video (columns).
 
     Parameters
     ----------
     results : dict
-        Column title to a ``results.json`` dict (:func:`replicate.evaluation.evaluate`).
+        Column title to an :class:`~replicate.results.Evaluation`.
 
     Returns
     -------
@@ -131,9 +131,9 @@ def findings_table(results: dict[str, dict]) -> str:
         Each cell the verdict and its margin ± standard error (:class:`replicate.findings.Finding`),
         with the part that decided a many-part claim; "–" where a video's results allow no verdict.
     """
-    from .findings import CLAIMS, findings
+    from .findings import CLAIMS
 
-    found = {title: findings(r) for title, r in results.items()}
+    found = {title: r.findings() for title, r in results.items()}
     rows = []
     for key, text in CLAIMS.items():
         cells = []

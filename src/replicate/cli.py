@@ -74,7 +74,7 @@ def _inputs(args) -> list[Path]:
 
 def _check_video(args) -> None:
     """Refuse, before any work, a video that does not open or is too short to track or model."""
-    from .pipeline import min_frames
+    from .generators import min_frames
     from .video import VideoReader
 
     n = len(VideoReader(args.video))
@@ -111,60 +111,40 @@ def _annotate(video, folder: Path, count: int, quiet: bool) -> np.ndarray:
     return annotate_video(video, folder, count=count, progress=not quiet, annotator=annotator)
 
 
-def _track(args, annotations):
-    from . import pipeline
+def _tracked(args, tracked) -> dict:
+    """Log what tracking made of the video and warn where it lost the face; its report."""
     from .aam.capacity import describe
 
-    fitter, tracked, fps = pipeline.track_video(args.video, annotations, progress=not args.quiet,
-                                                index_base=args.index_base)
-    report = {**pipeline.tracking_report(tracked), "capacity": fitter.model.capacity_}
-    _log(args, describe(fitter.model))
+    report = tracked.report()
+    _log(args, describe(tracked.fitter.model))
     _warn(report["warning"])
-    return fitter, tracked, fps, report
+    return report
 
 
 # --- subcommands ------------------------------------------------------------------------------------
 
 def cmd_run(args) -> None:
-    from . import pipeline
-    from .video import VideoReader
-    from .evaluation import evaluate
-    from .io import write_npz_atomic
+    from .run import VideoRun
 
     _check_video(args)
     out = prepare_output(args.out, "run", _inputs(args))
     with output_folder(out, "run") as work:
-        t0 = time.perf_counter()
-        fitter, tracked, fps, report = _track(args, _annotations(args, work))
-        Y = tracked.c
-        _log(args, f"tracked {len(Y)} frames ({report['global_searches']} global searches)")
-        results, models, gen = evaluate(Y, fps, n_seeds=args.seeds, seed=args.seed, junction=args.junction,
-                                        n_groups=args.groups)
-        n_render = min(len(Y), max(1, round(args.seconds * fps)))
-        if args.pose:
-            moving = pipeline.generate_with_pose(Y, tracked.T, fps, n_render, args.seed, junction=args.junction,
-                                                 segmentation=models["behaviour"].segmentation_, n_groups=args.groups)
-            shown = {m: moving[m] for m in pipeline.RENDERED if m in moving}
-        else:
-            shown = {m: (gen[m][:n_render], None) for m in pipeline.RENDERED}
-        pipeline.render_in_scene(fitter, VideoReader(args.video), tracked, shown, work, fps, prefix="generated-",
-                                 progress=not args.quiet)
-        write_npz_atomic(work / "trajectories.npz", dict(training=Y, fps=fps, labels=gen["labels"], starts=gen["starts"],
-                                                         **{m: gen[m] for m in pipeline.MODELS}))
-        fitter.save(work / "aam")
-        models["behaviour"].save(work / "behaviour")
-        models["ar2"].save(work / "ar2")
-        pipeline.write_results(work / "results.json", {
-            "video": str(args.video), "tracking": report, **results, "seconds": time.perf_counter() - t0})
+        run = VideoRun.track(args.video, _annotations(args, work), index_base=args.index_base,
+                             progress=not args.quiet)
+        report = _tracked(args, run.tracked)
+        _log(args, f"tracked {len(run.Y)} frames ({report['global_searches']} global searches)")
+        run.evaluate(n_seeds=args.seeds, seed=args.seed, junction=args.junction, n_groups=args.groups)
+        run.render(work, args.seconds, pose=args.pose, progress=not args.quiet)
+        run.save(work)
+    evaluation = run.evaluation
     for side, title in (("training", "against the training video"), ("heldout", "held out")):
-        print(f"{title} ({results['heldout']['kind']})" if side == "heldout" else title)
+        print(f"{title} ({evaluation.heldout['kind']})" if side == "heldout" else title)
+        table = evaluation.table(side)
         for m in ("ours", "ar2"):
-            if m not in results["scores"][side]:
-                print(f"  {m:5s} -: {results['heldout']['note']}")
+            if m not in table:
+                print(f"  {m:5s} -: {evaluation.heldout['note']}")
                 continue
-            s = results["scores"][side][m]
-            print(f"  {m:5s} position {s['position']['mean']:.3f} ± {s['position']['spread']:.3f}   "
-                  f"speed {s['speed']['mean']:.3f} ± {s['speed']['spread']:.3f}")
+            print(f"  {m:5s} " + "   ".join(f"{kind} {s.mean:.3f} ± {s.se:.3f}" for kind, s in table[m].items()))
     print(f"results in {out}")
 
 
@@ -199,8 +179,9 @@ def cmd_report(args) -> None:
                                 extra_arguments=["--IPKernelApp.log_level=CRITICAL"])
         except pm.PapermillExecutionError as err:
             raise CLIError(f"the report notebook failed: {err.ename}: {err.evalue}") from None
-        results = json.loads((work / "results" / f"{name}.json").read_text())
-        _warn(results["tracking"]["warning"])
+        from .results import Evaluation
+
+        _warn(Evaluation.from_json(work / "results" / name / "results.json").tracking["warning"])
         (src / "_config.yml").write_text(
             f'title: "Behaviour of {name}"\nexecute:\n  execute_notebooks: "off"\n'
             'sphinx:\n  config:\n    nb_render_markdown_format: myst\n'
@@ -225,13 +206,16 @@ def cmd_annotate(args) -> None:
 
 
 def cmd_track(args) -> None:
-    from . import pipeline
+    from .archives import save_trajectory
+    from .tracking import track_video
 
     _check_video(args)
     out = prepare_output(_npz(args.out), "track", _inputs(args), kind="file", archive="TrackedTrajectory")
-    fitter, tracked, fps, report = _track(args, args.annotations)
+    run = track_video(args.video, args.annotations, index_base=args.index_base, progress=not args.quiet)
+    report = _tracked(args, run)
+    fitter, tracked, fps = run.fitter, run.result, run.fps
     aam_arrays, aam_meta = fitter.to_arrays()
-    pipeline.save_trajectory(
+    save_trajectory(
         out, "TrackedTrajectory", tracked.c, fps,
         arrays=dict(T=tracked.T, shapes=tracked.shapes, errors=tracked.errors, global_search=tracked.global_search,
                     lost=tracked.lost, **{f"aam.{k}": v for k, v in aam_arrays.items()}),
@@ -242,7 +226,8 @@ def cmd_track(args) -> None:
 
 def cmd_fit(args) -> None:
     from .behaviour import BehaviourModel
-    from .pipeline import load_trajectory, require_frames
+    from .archives import load_trajectory
+    from .generators import require_frames
 
     trajectory = _existing(args.trajectory)
     Y, fps = load_trajectory(trajectory)
@@ -255,7 +240,7 @@ def cmd_fit(args) -> None:
 
 def cmd_generate(args) -> None:
     from .behaviour import BehaviourModel
-    from .pipeline import save_trajectory
+    from .archives import save_trajectory
 
     path = _existing(args.model)
     model = BehaviourModel.load(path)
@@ -275,8 +260,8 @@ def _trajectory_arg(arg: str) -> tuple[str, str | None]:
 
 
 def cmd_compare(args) -> None:
+    from .archives import load_trajectory
     from .compare import compare
-    from .pipeline import load_trajectory
 
     ref, _ = load_trajectory(*_trajectory_arg(args.reference), default="training")
     gen, _ = load_trajectory(*_trajectory_arg(args.generated), default="ours")

@@ -1,7 +1,9 @@
 """The per-video evaluation: fit every generator, generate over seeds, score on training and held-out data.
 
-Both the per-video template (``replicate/templates/behaviour_video.ipynb``) and ``replicate run`` call :func:`evaluate`; its
-``results`` dict is the one ``results.json`` schema (documented in :func:`evaluate`).
+Every per-video run (:func:`replicate.run.run_video`) calls :func:`evaluate`, and the sweep calls the
+pieces it is made of (:func:`fit`, :func:`run_seed`, :func:`assemble`); its
+:class:`~replicate.results.Evaluation` holds the one ``results.json`` schema (documented in
+:func:`evaluate`).
 
 Scores against the training trajectory are the paper's Table 1; they cannot tell learning from
 copying. The held-out scores can: each generator is scored against data it was not trained on,
@@ -27,9 +29,10 @@ import numpy as np
 from . import findings, measures
 from .compare import Overlap, compare, paired_test
 from .errors import InputError
-from .pipeline import MODELS, fit_models, generate
+from .generators import MODELS, fit_models, generate
+from .results import Evaluation
 
-__all__ = ["evaluate", "fit", "run_seed", "assemble", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
+__all__ = ["evaluate", "fit", "run_seed", "assemble", "score_ours", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
            "OVERLAPS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES", "SEED_RANGE"]
 
 #: Share of the frames the models are trained on, for held-out scores without a second take.
@@ -109,7 +112,7 @@ class Fitted:
     Attributes
     ----------
     models : dict
-        Fitted to the whole training trajectory (:func:`replicate.pipeline.fit_models`).
+        Fitted to the whole training trajectory (:func:`replicate.generators.fit_models`).
     split : dict or None
         Fitted to its first ``n_train`` frames, for held-out scores without a second take; None
         with one.
@@ -182,7 +185,7 @@ def run_seed(fitted: Fitted, Y: np.ndarray, fps: float, seed: int, *, reference:
         :data:`DISPERSION_MODES` columns of each generated ``(n_frames, d)`` trajectory, pooled
         over seeds for the dispersion; ``drawn``, the group of each generated piece of ours.
     generated : dict
-        This seed's trajectories (:func:`replicate.pipeline.generate`).
+        This seed's trajectories (:func:`replicate.generators.generate`).
     """
     Y = np.asarray(Y, float)
     targets = {"training": Y} if reference is None else {"training": Y, "heldout": np.asarray(reference, float)}
@@ -213,7 +216,7 @@ def _measures(gen: dict, Y: np.ndarray, fps: float) -> dict:
 
 def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, n_seeds: int | None = None,
              seed: int = 0, pairs: str = "upper", junction: str = "smooth", train_share: float = TRAIN_SHARE,
-             **behaviour_params) -> tuple[dict, dict, dict]:
+             **behaviour_params) -> tuple[Evaluation, dict, dict]:
     """Fit, generate and score every generator on one trajectory, on training and held-out data.
 
     Parameters
@@ -239,8 +242,8 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
 
     Returns
     -------
-    results : dict
-        JSON-ready; the ``results.json`` schema:
+    results : Evaluation
+        Of the ``results.json`` schema (its ``data``):
 
         - ``frames``, ``fps``, ``d``;
         - ``params``: the behaviour model's settings as resolved from the data (``n_groups``,
@@ -253,7 +256,7 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
           and ``sigma`` (first seed), ``mu_seeds``, ``mean`` and ``spread`` (over seeds),
           ``per_pair_mean``, and for ``ours`` ``p_vs_ar2`` (one-sided paired Wilcoxon test over
           pairs on the seed-averaged per-pair overlaps; None without AR(2)). ``model`` is one of
-          :data:`replicate.pipeline.MODELS`, plus ``take2`` on the training side (where there
+          :data:`replicate.generators.MODELS`, plus ``take2`` on the training side (where there
           is a second take) and ``replay`` on the held-out side (the training recording);
         - ``claims``: junction/within step ratios (``jump_ratio_ours``,
           ``jump_ratio_no_residuals``, and ``jump_ratio_training``: the training trajectory's own
@@ -286,9 +289,9 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
         - ``findings``: the verdict on every claim, ``{claim: {"claim", "margin", "se",
           "verdict", "detail"}}`` (:func:`replicate.findings.findings`).
     models : dict
-        Fitted to the whole ``Y`` (:func:`replicate.pipeline.fit_models`).
+        Fitted to the whole ``Y`` (:func:`replicate.generators.fit_models`).
     generated : dict
-        The first seed's trajectories of every generator (:func:`replicate.pipeline.generate`).
+        The first seed's trajectories of every generator (:func:`replicate.generators.generate`).
     """
     fitted = fit(Y, fps, reference=reference, train_share=train_share, **behaviour_params)
     n_seeds = default_n_seeds(len(Y)) if n_seeds is None else n_seeds
@@ -299,13 +302,13 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
         records.append(record)
         first = first or gen
     results = assemble(fitted, Y, fps, records, reference=reference, seed=seed, pairs=pairs, junction=junction)
-    results["timings"] = {"fit": fitted.seconds, "generate_and_score": time.perf_counter() - t}
-    return results, fitted.models, first
+    timings = {"fit": fitted.seconds, "generate_and_score": time.perf_counter() - t}
+    return results.with_run(timings=timings), fitted.models, first
 
 
 def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
              reference: np.ndarray | None = None, seed: int = 0, pairs: str = "upper",
-             junction: str = "smooth") -> dict:
+             junction: str = "smooth") -> Evaluation:
     """The results of :func:`evaluate` (without ``timings``) from the fits and every seed's record.
 
     Parameters
@@ -322,7 +325,7 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
 
     Returns
     -------
-    dict
+    Evaluation
         The ``results.json`` schema of :func:`evaluate`, but ``timings``.
     """
     Y = np.asarray(Y, float)
@@ -340,7 +343,7 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
             heldout["note"] = (f"the AR(2) fit to the first {n} frames is unstable (its simulation would "
                                "diverge), so AR(2) has no held-out score")
     scores["heldout"]["replay"] = [compare(held, train, pairs=pairs)]
-    bm = fitted.models["behaviour"]
+    bm = fitted.models["ours"]
     sizes = np.bincount(bm.labels_, minlength=bm.n_groups_)
     per_seed = {k: [float(r["measures"][k]) for r in records] for k in records[0]["measures"]}
     per_seed["memorisation_singleton_pieces"] = [float(np.mean(sizes[np.asarray(r["drawn"])] == 1)) for r in records]
@@ -384,4 +387,43 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
         "segmentation": {"modes": len(seg.modes), "nodes": len(seg.nodes), "pieces": len(bm.pieces_)},
     }
     results["findings"] = {k: f.to_dict() for k, f in findings.findings(results).items()}
-    return results
+    return Evaluation(results)
+
+
+def score_ours(Y: np.ndarray, fps: float, reference: np.ndarray, *, n_seeds: int = 3, seed: int = 0,
+               junction: str = "smooth", pairs: str = "upper", **behaviour_params) -> dict:
+    """Our model alone, fitted with ``behaviour_params``, scored quickly: a setting's effect at a glance.
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+        The training trajectory.
+    fps : float
+    reference : (n_reference, d) ndarray
+        Held-out data (a second take).
+    n_seeds, seed, junction, pairs :
+        As in :func:`evaluate`.
+    **behaviour_params
+        Passed to :class:`replicate.behaviour.BehaviourModel`.
+
+    Returns
+    -------
+    dict
+        ``model`` (the fitted :class:`~replicate.behaviour.BehaviourModel`), and ``training`` and
+        ``heldout``: ``{kind: mean µ over the seeds}`` for each of :data:`OVERLAPS`.
+
+    Raises
+    ------
+    ValueError
+        Where the setting cannot be fitted to ``Y`` (too many groups for its pieces, ...).
+    """
+    from .behaviour import BehaviourModel
+
+    model = BehaviourModel(**behaviour_params).fit(Y, fps)
+    generated = [model.sample_pieces(len(Y), rng=seed + k, junction=junction)[0] for k in range(n_seeds)]
+    out = {"model": model}
+    for side, target in (("training", Y), ("heldout", reference)):
+        scores = [compare(target, g, pairs=pairs) for g in generated]
+        out[side] = {kind: float(np.mean([s[kind].mu for s in scores])) for kind in OVERLAPS}
+    return out
+

@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["write_text_atomic", "write_bytes_atomic", "write_npz_atomic", "save_model", "load_model",
+__all__ = ["write_text_atomic", "write_bytes_atomic", "write_npz_atomic", "write_json", "to_json", "save_model", "load_model",
            "read_archive", "read_model", "archive_kind", "temp_prefix", "remove_stale_temporaries"]
 
 T = TypeVar("T")
@@ -113,6 +113,26 @@ def write_npz_atomic(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> 
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     write_bytes_atomic(path, buf.getvalue())
+
+
+class _Encoder(json.JSONEncoder):
+    def default(self, o):
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        return super().default(o)
+
+
+def to_json(value, *, indent: int | None = 1) -> str:
+    """``value`` as JSON text, numpy scalars and arrays converted; ``indent=None`` writes it on one
+    line, through the json module's C encoder (several times faster for large dicts)."""
+    return json.dumps(value, indent=indent, cls=_Encoder)
+
+
+def write_json(path: str | os.PathLike, value, *, indent: int | None = 1) -> None:
+    """Write ``value`` as JSON (:func:`to_json`) atomically."""
+    write_text_atomic(path, to_json(value, indent=indent))
 
 
 def _npz(path) -> Path:

@@ -42,9 +42,10 @@ from .compare import Overlap
 from .errors import InputError
 from .evaluation import OVERLAPS, Fitted, assemble, fit, run_seed
 from .hashing import file_digest, folder_digest, json_key, sources_digest
-from .io import remove_stale_temporaries, write_bytes_atomic, write_npz_atomic, write_text_atomic
+from .io import remove_stale_temporaries, write_bytes_atomic, write_json, write_npz_atomic, write_text_atomic
 from .outputs import MARKER, output_folder, prepare_output
-from .pipeline import MODELS, write_results
+from .generators import MODELS
+from .results import Evaluation
 from .sweepfile import AUTO, Sweep, VideoEntry
 
 __all__ = ["run_sweep", "code_version", "plan", "Task", "Failed", "SweepOutcome", "STAGES", "TABLE_COLUMNS",
@@ -81,7 +82,7 @@ def _trajectory_digest(spec: str | None) -> str | None:
     not load (its track task then reports why). None for None."""
     if spec is None:
         return None
-    from .pipeline import load_trajectory
+    from .archives import load_trajectory
 
     try:
         Y, fps = load_trajectory(*_split_source(spec))
@@ -202,9 +203,9 @@ def _save_models(folder: Path, prefix: str, models: dict) -> None:
 
 def _load_models(folder: Path, prefix: str) -> dict:
     from .behaviour import BehaviourModel
-    from .pipeline import BASELINES
+    from .generators import BASELINES
 
-    models = {"behaviour": BehaviourModel.load(folder / f"{prefix}behaviour.npz")}
+    models = {"ours": BehaviourModel.load(folder / f"{prefix}ours.npz")}
     return {**models, **{name: cls.load(folder / f"{prefix}{name}.npz") for name, cls in BASELINES.items()
                          if (folder / f"{prefix}{name}.npz").is_file()}}
 
@@ -247,15 +248,12 @@ def track_task(root, task: Task, entry: VideoEntry):
         t = time.perf_counter()
         report = None
         if entry.trajectory:
-            from .pipeline import load_trajectory
+            from .archives import load_trajectory
 
             Y, fps = load_trajectory(*_split_source(entry.trajectory))
             reference = None if entry.reference is None else load_trajectory(*_split_source(entry.reference))[0]
         else:
-            from .aam import AAMTracker
-            from .landmarks import read_annotation_folder
-            from .pipeline import track_video, tracking_report
-            from .video import VideoReader
+            from .tracking import track_take, track_video
 
             annotations = entry.annotations
             if annotations is None:
@@ -264,16 +262,16 @@ def track_task(root, task: Task, entry: VideoEntry):
                 annotations = tmp / "annotations"
                 annotate_video(entry.video, annotations, count=entry.auto_annotate, progress=False,
                                annotator=DlibAnnotator())
-            fitter, tracked, fps = track_video(entry.video, annotations, index_base=entry.index_base)
-            Y, reference, report = tracked.c, None, tracking_report(tracked)
+            tracked = track_video(entry.video, annotations, index_base=entry.index_base)
+            Y, fps, reference, report = tracked.result.c, tracked.fps, None, tracked.report()
             if entry.reference_video:
-                _, shapes = read_annotation_folder(entry.reference_annotations, entry.index_base)
-                reference = AAMTracker(fitter).track(VideoReader(entry.reference_video), shapes[0], progress=False).c
+                reference = track_take(tracked, entry.reference_video, entry.reference_annotations,
+                                       index_base=entry.index_base).c
         if entry.frames is not None:
             Y = Y[:entry.frames]
         arrays = {"Y": Y} if reference is None else {"Y": Y, "reference": reference}
         write_npz_atomic(tmp / "trajectory.npz", arrays)
-        write_results(tmp / "track.json", {"video": entry.name, "source": entry.trajectory or entry.video,
+        write_json(tmp / "track.json", {"video": entry.name, "source": entry.trajectory or entry.video,
                                          "fps": float(fps), "frames": len(Y), "d": Y.shape[1],
                                          "reference_frames": None if reference is None else len(reference),
                                          "tracking": report, "seconds": time.perf_counter() - t})
@@ -293,7 +291,7 @@ def fit_task(root, task: Task, track, params: dict, train_share: float):
         _save_models(tmp, "", fitted.models)
         if fitted.split is not None:
             _save_models(tmp, "split-", fitted.split)
-        write_results(tmp / "fit.json", {"params": params, "split": fitted.split is not None,
+        write_json(tmp / "fit.json", {"params": params, "split": fitted.split is not None,
                                        "n_train": fitted.n_train, "seconds": fitted.seconds})
         return fitted
     return _stage(root, task, compute, _load_fit, (track,))
@@ -308,7 +306,7 @@ def seed_task(root, task: Task, track, fitted, pairs: str, junction: str):
         record["seconds"] = time.perf_counter() - t
         write_npz_atomic(tmp / "modes.npz", record["modes"])
         # on one line: the indenting encoder took ~7% of a seed task (thousands of per-pair overlaps)
-        write_results(tmp / "record.json", {"video": task.video, "setting": task.setting, "seed": task.seed,
+        write_json(tmp / "record.json", {"video": task.video, "setting": task.setting, "seed": task.seed,
                                           "scores": _overlaps_to_json(record["scores"]),
                                           "measures": record["measures"], "drawn": record["drawn"].tolist(),
                                           "seconds": record["seconds"]}, indent=None)
@@ -322,10 +320,11 @@ def setting_task(root, task: Task, track, fitted, *records, seed: int, pairs: st
         t = time.perf_counter()
         results = assemble(fitted, track["Y"], track["fps"], list(records), reference=track["reference"],
                            seed=seed, pairs=pairs, junction=junction)
-        results["timings"] = {"fit": fitted.seconds,
-                              "generate_and_score": sum(r["seconds"] for r in records) + time.perf_counter() - t}
+        timings = {"fit": fitted.seconds,
+                   "generate_and_score": sum(r["seconds"] for r in records) + time.perf_counter() - t}
         # on one line, as the seeds' records: the indenting encoder took ~1 s of the sweep's CPU
-        write_results(tmp / "results.json", {"video": task.video, "setting": task.setting, **results}, indent=None)
+        results.with_run(video=task.video, setting=task.setting, timings=timings).to_json(tmp / "results.json",
+                                                                                           indent=None)
         return {"video": task.video, "setting": task.setting}
     return _stage(root, task, compute, lambda folder: {"video": task.video, "setting": task.setting},
                   (track, fitted, *records))
@@ -515,7 +514,7 @@ def run_sweep(sweep: Sweep, out=None, *, scheduler: str | None = None, workers: 
     _write_table(out / "table", table)
     _write_table(out / "summary", summary)
     errors = int(table["error"].astype(bool).sum())
-    write_results(out / "sweep.json", {
+    write_json(out / "sweep.json", {
         "code_version": code, "seed": sweep.seed, "n_seeds": sweep.n_seeds, "pairs": sweep.pairs,
         "train_share": sweep.train_share, "grid": sweep.grid,
         "videos": [{k: v for k, v in vars(e).items() if v is not None} for e in sweep.videos],
@@ -557,11 +556,10 @@ def _tables(sweep: Sweep, tasks: dict, out: Path, failures: dict):
             label = _label(setting)
             params = {k: AUTO if setting[k] is None else str(setting[k]) for k in grid_keys}
             st = by_place[("setting", v.name, label, None)]
-            results = _read_json(_folder(out, "setting", st.key) / "results.json") if _done(out, "setting", st.key) \
-                else None
+            results = Evaluation.from_json(_folder(out, "setting", st.key) / "results.json") \
+                if _done(out, "setting", st.key) else None
             resolved = {"K": np.nan, "n": np.nan, "m": np.nan} if results is None else {
-                "K": results["params"]["n_groups"], "n": results["params"]["n_neighbours"],
-                "m": results["params"]["every"]}
+                "K": results.params["n_groups"], "n": results.params["n_neighbours"], "m": results.params["every"]}
             head = {"video": v.name, "setting": label, **params, **resolved}
             seed_values = {}
             for s in range(sweep.seed, sweep.seed + sweep.n_seeds):
@@ -591,9 +589,9 @@ def _tables(sweep: Sweep, tasks: dict, out: Path, failures: dict):
                 (r["error"] for r in rows[::-1] if r["video"] == v.name and r["setting"] == label and r["error"]),
                 "not run"))
             for (m, measure), values in seed_values.items():
-                p = {side: results["scores"][side]["ours"][measure].get("p_vs_ar2")
-                     if results is not None and m == "ours" and measure in OVERLAPS and "ours" in results["scores"][side]
-                     else None for side in ("training", "heldout")}
+                scored = {side: results.score(side, m, measure) if results is not None and m == "ours"
+                          and measure in OVERLAPS else None for side in ("training", "heldout")}
+                p = {side: None if s is None else s.p_vs_ar2 for side, s in scored.items()}
                 summary.append({**head, "generator": m, "measure": measure, "seeds": len(values),
                                 **{f"{side}_{stat}": f(np.array([x[side] for x in values], float))
                                    for side in ("training", "heldout") for stat, f in (("mean", _mean), ("spread", _spread))},
@@ -602,8 +600,8 @@ def _tables(sweep: Sweep, tasks: dict, out: Path, failures: dict):
             if results is not None:
                 for side, ref in (("training", "take2"), ("heldout", "replay")):
                     for kind in OVERLAPS:
-                        if ref in results["scores"][side]:
-                            mu = results["scores"][side][ref][kind]["mu"]
+                        if results.score(side, ref, kind) is not None:
+                            mu = results.score(side, ref, kind).mu
                             summary.append({**head, "generator": ref, "measure": kind, "seeds": 1,
                                             f"{side}_mean": mu, f"{side}_spread": 0.0, "error": ""})
             elif not seed_values:

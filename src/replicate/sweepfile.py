@@ -64,7 +64,7 @@ class VideoEntry:
     """One input of a sweep: a video to track, or a trajectory tracked already.
 
     Paths are absolute. ``trajectory`` and ``reference`` may end in ``:NAME`` (a trajectory of a
-    run's ``trajectories.npz``, :func:`replicate.pipeline.load_trajectory`).
+    run's ``trajectories.npz``, :func:`replicate.archives.load_trajectory`).
     """
 
     name: str

@@ -303,7 +303,7 @@ class BehaviourModel(RequiresFit):
             Nodes already found on these frames, used instead of mean shift on ``Y`` (which
             ``n_neighbours`` and ``every`` then do not enter): another model's
             ``segmentation_``, such as that of the appearance alone for a model of appearance
-            and head pose (:func:`replicate.pipeline.generate_with_pose`).
+            and head pose (:func:`replicate.generators.generate_with_pose`).
 
         Returns
         -------

@@ -1,4 +1,4 @@
-"""The tracking cache: a second request loads what the first computed (no model built, no frame
+"""Tracking, and its cache: a second request loads what the first computed (no model built, no frame
 tracked) and hands back the same numbers; a changed video, annotation, setting or code misses it;
 the book's tracking stage run twice computes nothing the second time."""
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from data_synth.generate import render_sequence
-from replicate import pipeline, tracking_cache
+from replicate import tracking
 from replicate.aam import TrackResult
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -35,7 +35,7 @@ def _no_tracking(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("tracked or built a model although the cache holds the entry")
 
-    monkeypatch.setattr(pipeline, "track_from", refuse)
+    monkeypatch.setattr(tracking, "track_from", refuse)
     monkeypatch.setattr("replicate.aam.build_from_annotations", refuse)
     monkeypatch.setattr("replicate.aam.accuracy.accuracy_between_annotations", refuse)
 
@@ -43,19 +43,21 @@ def _no_tracking(monkeypatch):
 def test_second_request_loads_the_same_numbers_without_tracking(data, tmp_path, monkeypatch):
     v, a = data / "no" / "video.mp4", data / "no" / "annotations"
     take2 = data / "no-take2"
-    fitter, direct, fps = pipeline.track_video(v, a)
-    first = tracking_cache.track_video(v, a, cache_dir=tmp_path)
-    first_take2 = tracking_cache.track_take(first, take2 / "video.mp4", take2 / "annotations", cache_dir=tmp_path)
-    first_accuracy = tracking_cache.accuracy_between_annotations(v, a, every=6, cache_dir=tmp_path)
+    uncached = tracking.track_video(v, a)
+    fitter, direct, fps = uncached.fitter, uncached.result, uncached.fps
+    assert uncached.key is None and not uncached.loaded
+    first = tracking.track_video(v, a, cache_dir=tmp_path)
+    first_take2 = tracking.track_take(first, take2 / "video.mp4", take2 / "annotations", cache_dir=tmp_path)
+    first_accuracy = tracking.accuracy_between_annotations(v, a, every=6, cache_dir=tmp_path)
     assert not first.loaded and first.key and fps == first.fps
     _same(direct, first.result)                       # the cache changes no number
 
     _no_tracking(monkeypatch)
-    again = tracking_cache.track_video(v, a, cache_dir=tmp_path)
+    again = tracking.track_video(v, a, cache_dir=tmp_path)
     assert again.loaded and again.key == first.key and again.seconds == first.seconds
     _same(first.result, again.result)
-    _same(first_take2, tracking_cache.track_take(again, take2 / "video.mp4", take2 / "annotations", cache_dir=tmp_path))
-    assert tracking_cache.accuracy_between_annotations(v, a, every=6, cache_dir=tmp_path) == first_accuracy
+    _same(first_take2, tracking.track_take(again, take2 / "video.mp4", take2 / "annotations", cache_dir=tmp_path))
+    assert tracking.accuracy_between_annotations(v, a, every=6, cache_dir=tmp_path) == first_accuracy
     assert np.array_equal(again.fitter.update_, fitter.update_)
     assert again.fitter.model.capacity_ == fitter.model.capacity_
     bg = np.full((240, 320, 3), 90, np.uint8)          # the generated videos are drawn through it
@@ -67,10 +69,10 @@ def test_changed_video_annotation_setting_or_code_misses(data, tmp_path, monkeyp
     folder = tmp_path / "no"
     shutil.copytree(data / "no", folder)
     v, a = folder / "video.mp4", folder / "annotations"
-    key = tracking_cache.track_video(v, a, cache_dir=tmp_path / "cache").key
+    key = tracking.track_video(v, a, cache_dir=tmp_path / "cache").key
 
     def fresh():
-        tracked = tracking_cache.track_video(v, a, cache_dir=tmp_path / "cache")
+        tracked = tracking.track_video(v, a, cache_dir=tmp_path / "cache")
         assert not tracked.loaded and tracked.key != key
         return tracked.key
 
@@ -84,11 +86,11 @@ def test_changed_video_annotation_setting_or_code_misses(data, tmp_path, monkeyp
     keys.add(fresh())
     for p in sorted(a.glob("*.pts"), reverse=True):    # the same frames, numbered from 1
         p.rename(a / f"{int(p.stem) + 1:06d}.pts")
-    tracked = tracking_cache.track_video(v, a, index_base=1, cache_dir=tmp_path / "cache")
+    tracked = tracking.track_video(v, a, index_base=1, cache_dir=tmp_path / "cache")
     assert not tracked.loaded and tracked.key not in keys
     keys.add(tracked.key)
-    monkeypatch.setattr(tracking_cache, "code_digest", lambda: "another version of the code")
-    tracked = tracking_cache.track_video(v, a, index_base=1, cache_dir=tmp_path / "cache")
+    monkeypatch.setattr(tracking, "code_digest", lambda: "another version of the code")
+    tracked = tracking.track_video(v, a, index_base=1, cache_dir=tmp_path / "cache")
     assert not tracked.loaded and tracked.key not in keys
 
 

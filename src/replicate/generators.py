@@ -1,0 +1,142 @@
+"""The generators Table 1 compares, by name, and how they are fitted and sampled together.
+
+Our behaviour model (:class:`replicate.behaviour.BehaviourModel`) is ``"ours"`` everywhere; the
+baselines are :data:`BASELINES`. Each is fitted with ``fit(Y, fps)`` and sampled with
+``sample(n_frames, rng) -> (Y, states)``; trajectories are ``(n_frames, d)`` arrays of
+appearance parameters.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .baselines import AR2, GaussianIID
+from .behaviour import BehaviourModel
+from .errors import InputError
+
+__all__ = ["BASELINES", "MODELS", "min_frames", "require_frames", "fit_models", "generate", "generate_with_pose"]
+
+#: The generators our model is compared with, by name: each a class with ``fit(Y, fps)``,
+#: ``is_stable()`` and ``sample(n_frames, rng) -> (Y, states)`` (:mod:`replicate.baselines`).
+BASELINES = {"ar2": AR2, "iid": GaussianIID}
+#: The generators compared, in the order of the table's columns: ours, ours without its residual
+#: (the same model sampled with ``junction="none"``), and the baselines.
+MODELS = ("ours", "ours_no_residuals", *BASELINES)
+
+
+def min_frames(n_groups: int | None = None, d: int = 0) -> int:
+    """The fewest frames a trajectory of ``d`` parameters needs to be modelled with ``n_groups`` groups.
+
+    ``3 n_groups + 1`` for the groups' sub-trajectories of at least 3 frames (with ``n_groups``
+    None, chosen from the data: 2 groups of ``MEMBERS_PER_GROUP`` pieces), and ``2d + 3`` for
+    the AR(2) fit; pass ``d = 0`` to check before tracking, when ``d`` is not known yet.
+    """
+    from .behaviour.model import MEMBERS_PER_GROUP
+
+    pieces = 2 * MEMBERS_PER_GROUP if n_groups is None else n_groups
+    return max(2 * d + 3, 3 * pieces + 1)
+
+
+def require_frames(Y: np.ndarray, n_groups: int | None = None, what: str = "the trajectory") -> None:
+    """Refuse a trajectory shorter than :func:`min_frames` asks, with an :class:`InputError` naming ``what``."""
+    k, d = n_groups, Y.shape[1]
+    needed = min_frames(k, d)
+    if len(Y) < needed:
+        raise InputError(f"{what} has {len(Y)} frames; modelling its {d} parameters needs at least {needed} "
+                         f"({f'{k} groups, set by n_groups,' if k else 'groups'} of sub-trajectories of at least 3 frames, and "
+                         f"2d + 3 = {2 * d + 3} for the AR(2) fit): use a longer video or fewer groups")
+
+
+def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, segmentation=None,
+               **behaviour_params) -> dict:
+    """Our behaviour model and every baseline of :data:`BASELINES`, fitted to ``Y``.
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+    fps : float
+    require_stable_ar2 : bool
+        Refuse a trajectory whose baseline fit is unstable (the AR(2)'s simulation would
+        diverge); with False, such a fit is left out of the result instead.
+    segmentation : Segmentation, optional
+        Passed to :meth:`BehaviourModel.fit` (nodes found before on the same frames).
+    **behaviour_params
+        Passed to :class:`BehaviourModel` (``n_groups``, ``n_neighbours``, ``every``, ...).
+
+    Returns
+    -------
+    dict
+        ``{"ours": BehaviourModel, "ar2": AR2, "iid": GaussianIID}`` (without a baseline
+        that is unstable and not required).
+    """
+    Y = np.asarray(Y, float)
+    require_frames(Y, behaviour_params.get("n_groups"))
+    baselines = {name: cls().fit(Y, fps) for name, cls in BASELINES.items()}
+    unstable = [g for g in baselines.values() if not g.is_stable()]
+    if unstable and require_stable_ar2:
+        raise InputError(f"the fit {unstable[0]!r} is unstable: its simulation would diverge; "
+                         "use a longer or smoother trajectory")
+    models = {"ours": BehaviourModel(**behaviour_params).fit(Y, fps, segmentation=segmentation)}
+    return {**models, **{name: g for name, g in baselines.items() if g.is_stable()}}
+
+
+def generate(models: dict, n_frames: int, seed: int, junction: str = "smooth") -> dict:
+    """One trajectory of ``n_frames`` from every generator, all from one seed.
+
+    The AR process starts from the first two training points, as in the paper.
+
+    Returns
+    -------
+    dict
+        ``{name: (n_frames, d) ndarray}`` for :data:`MODELS` (a baseline only if fitted); ``"labels"``, the group of every
+        frame of ours, and ``"starts"``, the first frame of each of its pieces (the same for
+        ours without residuals: the same seed draws the same labels and pieces).
+    """
+    ours: BehaviourModel = models["ours"]
+    if junction == "condition":         # its pieces are drawn given the previous end, so drawn apart
+        joined, labels, starts = ours.sample_pieces(n_frames, rng=seed, junction=junction)
+        plain, _, _ = ours.sample_pieces(n_frames, rng=seed, junction="none")
+    else:
+        both = ours.sample_junctions(n_frames, rng=seed, junctions=(junction, "none"))
+        (joined, labels, starts), (plain, _, _) = both[junction], both["none"]
+    out = {"ours": joined, "ours_no_residuals": plain, "labels": labels, "starts": starts}
+    return {**out, **{name: models[name].sample(n_frames, rng=seed)[0] for name in BASELINES if name in models}}
+
+
+def generate_with_pose(Y: np.ndarray, T: np.ndarray, fps: float, n_frames: int, seed: int,
+                       junction: str = "smooth", segmentation=None, **behaviour_params) -> dict:
+    """Generate the head's motion with its appearance: every generator fitted to ``Y`` with the
+    pose as four more dimensions (:class:`replicate.scene.PoseCoordinates`).
+
+    For rendering only: Table 1's scores stay on the appearance parameters, as in the paper.
+
+    Parameters
+    ----------
+    Y : (n, d) ndarray
+    T : (n, 2, 3) ndarray
+        The tracked similarities of the same frames.
+    fps : float
+    n_frames, seed, junction :
+        As in :func:`generate`.
+    segmentation : Segmentation, optional
+        The appearance model's nodes (its ``segmentation_``): the pieces of appearance and pose
+        are then cut where those of the appearance are, and mean shift is not run again (a
+        quarter of the fit's time on the 20000-frame dialog). By default the nodes are found on
+        the appearance and pose together.
+    **behaviour_params
+        As in :func:`fit_models`.
+
+    Returns
+    -------
+    dict
+        ``{name: (c, poses)}`` for each generator of :data:`MODELS` fitted: ``(n_frames, d)``
+        appearance parameters and ``(n_frames, 2, 3)`` similarities.
+    """
+    from .scene import PoseCoordinates
+
+    pose = PoseCoordinates().fit(T, Y)
+    YP = np.c_[Y, pose.transform(T)]
+    models = fit_models(YP, fps, require_stable_ar2=False, segmentation=segmentation, **behaviour_params)
+    gen = generate(models, n_frames, seed, junction=junction)
+    d = Y.shape[1]
+    return {m: (gen[m][:, :d], pose.inverse_transform(gen[m][:, d:])) for m in MODELS if m in gen}
