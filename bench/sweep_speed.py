@@ -112,7 +112,8 @@ def fresh(out: Path, tracked: Path) -> None:
 
 def main(argv=None) -> int:
     from data_synth.generate import render_sequence
-    from replicate.sweep import _connect, code_version, run_sweep
+    from replicate.sweep import code_version, run_sweep
+    from replicate.sweep.cluster import connect
     from replicate.sweepfile import read_sweep
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -130,7 +131,7 @@ def main(argv=None) -> int:
     print(f"tracking V1 and V2 (and their second takes) on 2 workers: {time.perf_counter() - t:.1f} s, "
           f"{tracked.computed['track']} track tasks")
     if not tracked.computed["track"]:          # tracked already (--keep): start the forkserver as tracking would
-        with _connect(None, 1, code_version()):
+        with connect(None, 1, code_version()):
             pass
     wall, outs = {}, {}
     for workers in (1, 2):

@@ -190,15 +190,15 @@ def test_interrupted_sweep_resumes_without_recomputing(inputs, baseline, tmp_pat
 def test_local_workers_start_with_the_package_imported():
     """Forked from a forkserver that imported the package, until its source changes: then spawned."""
     import sys as worker_sys
-    from replicate import sweep
+    from replicate.sweep import cluster, code_version
 
     def imported():
         return "replicate.evaluation" in worker_sys.modules
 
-    code = sweep.code_version()
-    with sweep._connect(None, 1, code) as client:
+    code = code_version()
+    with cluster.connect(None, 1, code) as client:
         assert list(client.run(imported).values()) == [True]
-    with sweep._connect(None, 1, code + "-edited") as client:
+    with cluster.connect(None, 1, code + "-edited") as client:
         assert list(client.run(imported).values()) == [False]
 
 
@@ -213,9 +213,9 @@ def test_local_workers_keep_glibcs_adaptive_mmap_threshold():
     """Dask's MALLOC_TRIM_THRESHOLD_ is not set when the local workers start (Dask's own
     os.environ may still hold it, leaked by another cluster): it turns off glibc's adaptive mmap
     threshold, and the page faults of arrays mapped anew doubled a sweep's CPU."""
-    from replicate import sweep
+    from replicate.sweep import cluster, code_version
 
-    with sweep._connect(None, 1, sweep.code_version()) as client:
+    with cluster.connect(None, 1, code_version()) as client:
         assert list(client.run(_malloc_environment).values()) == [[]]
 
 def test_bad_sweep_files_are_refused_in_one_line(inputs, tmp_path):

@@ -94,8 +94,9 @@ def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progre
 
     Raises
     ------
-    ValueError
-        If no face is found in frame 0 or in any of the first ``max_tries`` frames tried.
+    InputError
+        If no face is found in frame 0 or in any of the first ``max_tries`` frames tried, or
+        dlib is missing (saying how to install it).
     """
     from tqdm import tqdm
 
@@ -113,13 +114,17 @@ def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progre
         wanted = np.unique(np.round(np.linspace(0, n - 1, max(2, min(count, n // 3)))).astype(int))
     else:
         wanted = np.arange(0, n, int(every))
-    annotate = annotator or DlibAnnotator()
+    if annotator is None:
+        try:
+            annotator = DlibAnnotator()
+        except ImportError as err:        # dlib is optional: the message says how to install it
+            raise InputError(str(err)) from None
     found, tried = [], 0
     frames = reader.read(wanted)
     with output_folder(out_dir, "annotate") as tmp, \
             tqdm(wanted, desc="annotating", unit="frame", disable=not progress) as bar:
         for i, frame in zip(bar, frames):
-            points = annotate(frame)
+            points = annotator(frame)
             tried += 1
             if points is None:
                 if not found and tried >= max_tries:

@@ -23,7 +23,7 @@ from .generators import MODELS
 from .io import read_archive, read_model, save_model, write_npz_atomic
 
 __all__ = ["TRAJECTORY_KINDS", "RUN_TRAJECTORIES", "save_trajectory", "save_run_trajectories", "load_trajectory",
-           "load_tracked_fitter"]
+           "split_source", "load_tracked_fitter"]
 
 #: The archive kinds of the trajectories that `replicate track` and `replicate generate` write.
 TRAJECTORY_KINDS = ("TrackedTrajectory", "GeneratedTrajectory")
@@ -119,6 +119,15 @@ def load_trajectory(path, name: str | None = None, default: str = "training") ->
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
         raise InputError(f"{path}: damaged trajectory: fps is {fps!r}, not a positive number")
     return Y.astype(float), float(fps)
+
+
+def split_source(spec: str) -> tuple[str, str | None]:
+    """``FILE`` or ``FILE:NAME`` (one trajectory of a run's ``trajectories.npz``) as ``(FILE, NAME or None)``.
+
+    A colon names a trajectory only where the text before it is an existing file, so paths with
+    colons of their own are read whole."""
+    path, sep, name = str(spec).rpartition(":")
+    return (path, name) if sep and name and Path(path).is_file() else (str(spec), None)
 
 
 def load_tracked_fitter(path) -> AAMFitter:

@@ -27,14 +27,13 @@ import os
 import re
 import shutil
 import sys
-import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .behaviour.model import JUNCTIONS
-from .errors import InputError
+from .errors import InputError, one_line
 from .outputs import Interrupted, output_folder, prepare_output, raise_on_signals
 
 __all__ = ["main"]
@@ -43,8 +42,8 @@ __all__ = ["main"]
 _FLAGS = {"n_groups": "--groups", "index_base": "--index-base"}
 
 
-class CLIError(Exception):
-    """A problem to report in one line."""
+class CLIError(InputError):
+    """A bad use of the command, reported in one line."""
 
 
 def _log(args, text: str) -> None:
@@ -102,13 +101,9 @@ def _annotations(args, work: Path) -> Path:
 
 
 def _annotate(video, folder: Path, count: int, quiet: bool) -> np.ndarray:
-    from .annotate import DlibAnnotator, annotate_video
+    from .annotate import annotate_video
 
-    try:
-        annotator = DlibAnnotator()
-    except ImportError as err:
-        raise CLIError(str(err)) from None
-    return annotate_video(video, folder, count=count, progress=not quiet, annotator=annotator)
+    return annotate_video(video, folder, count=count, progress=not quiet)
 
 
 def _tracked(args, tracked) -> dict:
@@ -253,10 +248,10 @@ def cmd_generate(args) -> None:
 
 def _trajectory_arg(arg: str) -> tuple[str, str | None]:
     """``FILE`` or ``FILE:NAME`` (a trajectory of a run's ``trajectories.npz``) as ``(path, name)``."""
-    path, sep, name = arg.rpartition(":")
-    if sep and name and Path(path).is_file():
-        return path, name
-    return _existing(arg), None
+    from .archives import split_source
+
+    path, name = split_source(arg)
+    return (path, name) if name else (_existing(path), None)
 
 
 def cmd_compare(args) -> None:
@@ -410,11 +405,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _one_line(err: BaseException) -> str:
     """The message of a bad-input error, in one line, with library parameters named by their flags."""
-    if isinstance(err, OSError) and err.filename and err.strerror:
-        text = f"{err.filename}: {err.strerror}"
-    else:
-        text = " ".join(str(err).split()) or type(err).__name__
-    return re.sub(r"\b(" + "|".join(_FLAGS) + r")\b", lambda m: _FLAGS[m.group(1)], text)
+    return re.sub(r"\b(" + "|".join(_FLAGS) + r")\b", lambda m: _FLAGS[m.group(1)], one_line(err))
 
 
 def main(argv=None) -> int:
@@ -433,7 +424,7 @@ def main(argv=None) -> int:
         restart = "\r\x1b[K" if sys.stderr.isatty() else "\r"
         print(f"{restart}replicate: stopped by {sig}; no partial output was left", file=sys.stderr)
         return 128 + sig.signum
-    except (CLIError, InputError, OSError) as err:
+    except (InputError, OSError) as err:
         print(f"replicate: error: {_one_line(err)}", file=sys.stderr)
         return 2
     return 0

@@ -12,7 +12,7 @@ subclasses both :class:`ValueError` and :class:`AttributeError`; it is not an
 :class:`InputError`, so the command shows its traceback.
 """
 
-__all__ = ["InputError", "NotFittedError"]
+__all__ = ["InputError", "NotFittedError", "one_line"]
 
 
 class InputError(ValueError):
@@ -21,3 +21,12 @@ class InputError(ValueError):
 
 class NotFittedError(ValueError, AttributeError):
     """An estimator used before it was fitted; the message names the method to call first."""
+
+
+def one_line(err: BaseException) -> str:
+    """An error as one line of text: an :class:`InputError`'s message as it is, an
+    :class:`OSError`'s file and reason, and any other exception's message after its type's name."""
+    if isinstance(err, OSError) and err.filename and err.strerror:
+        return f"{err.filename}: {err.strerror}"
+    text = " ".join(str(err).split())
+    return text if isinstance(err, InputError) and text else f"{type(err).__name__}: {text}".rstrip(": ")

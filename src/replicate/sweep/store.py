@@ -1,0 +1,81 @@
+"""The sweep's store: one folder per finished task, ``OUT/tasks/STAGE/KEY/``, and its readers.
+
+A folder holds its task's result whole (built under a temporary name and renamed in,
+:func:`replicate.outputs.output_folder`); no pickle: arrays in ``.npz``, the rest in JSON.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..behaviour import BehaviourModel
+from ..compare import Overlap
+from ..evaluation import Fitted
+from ..generators import BASELINES, MODELS
+from ..outputs import MARKER
+
+__all__ = ["folder", "done", "read_json", "overlaps_to_json", "load_track", "save_models", "load_fit", "load_seed"]
+
+
+def folder(root, stage: str, key: str) -> Path:
+    """Where a task's result lives."""
+    return Path(root) / "tasks" / stage / key
+
+
+def done(root, stage: str, key: str) -> bool:
+    """Whether the task's result is stored (its folder was renamed in whole)."""
+    return (folder(root, stage, key) / MARKER).is_file()
+
+
+def read_json(path: Path) -> dict:
+    return json.loads(Path(path).read_text())
+
+
+def overlaps_to_json(scores: dict) -> dict:
+    """``{side: {generator: {kind: Overlap}}}`` as JSON, with every pair's overlap."""
+    return {side: {m: {k: {"mu": o.mu, "sigma": o.sigma, "per_pair": o.per_pair.tolist(), "pairs": o.pairs.tolist()}
+                       for k, o in by_kind.items()} for m, by_kind in models.items()} for side, models in scores.items()}
+
+
+def _overlaps_from_json(scores: dict) -> dict:
+    return {side: {m: {k: Overlap.from_pairs(o["per_pair"], o["pairs"]) for k, o in by_kind.items()}
+                   for m, by_kind in models.items()} for side, models in scores.items()}
+
+
+def load_track(path: Path) -> dict:
+    """A track task's result: ``{"Y", "reference", "fps"}``."""
+    with np.load(path / "trajectory.npz", allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = read_json(path / "track.json")
+    return {"Y": arrays["Y"], "reference": arrays.get("reference"), "fps": meta["fps"]}
+
+
+def save_models(path: Path, prefix: str, models: dict) -> None:
+    """Each model as ``PREFIXNAME.npz``."""
+    for name, model in models.items():
+        model.save(path / f"{prefix}{name}")
+
+
+def _load_models(path: Path, prefix: str) -> dict:
+    models = {"ours": BehaviourModel.load(path / f"{prefix}ours.npz")}
+    return {**models, **{name: cls.load(path / f"{prefix}{name}.npz") for name, cls in BASELINES.items()
+                         if (path / f"{prefix}{name}.npz").is_file()}}
+
+
+def load_fit(path: Path) -> Fitted:
+    """A fit task's result."""
+    meta = read_json(path / "fit.json")
+    return Fitted(_load_models(path, ""), _load_models(path, "split-") if meta["split"] else None,
+                  meta["n_train"], meta["seconds"])
+
+
+def load_seed(path: Path) -> dict:
+    """A seed task's result: the record of :func:`replicate.evaluation.run_seed`."""
+    record = read_json(path / "record.json")
+    with np.load(path / "modes.npz", allow_pickle=False) as z:
+        modes = {m: z[m] for m in MODELS if m in z.files}
+    return {"seed": record["seed"], "scores": _overlaps_from_json(record["scores"]), "measures": record["measures"],
+            "modes": modes, "drawn": np.asarray(record["drawn"], int), "seconds": record["seconds"]}
