@@ -6,6 +6,7 @@
 #   make bench   venv + every bench/*.py
 #   make data    render the synthetic videos into data/synth/{no,expressions,dialog}[-take2]
 #   make expected  record tests/expected/table1.json (the table CI checks, in standard errors)
+#   make readme  the README's headline table and docs/headline.png, from the built book's results
 #   make clean   remove _build/        make distclean   also remove data/ and .venv/
 #
 # Overridable: SEED (1), SEED2 (2, the second take), SIZE (320x240), FRAMES (empty: the generator's default length),
@@ -45,7 +46,7 @@ timed = t0=$$(date +%s%N); l0=$(load_average); b0=$(busy_ticks); $(2); rc=$$?; \
 	echo "[time] $(1): $$((dt / 10)).$$((dt % 10)) s wall, $$cpu s CPU (machine busy \
 	$$((db / 10)).$$((db % 10)) core-s; load average $$l0 before, $(load_average) after)"; exit $$rc
 
-.PHONY: all venv data book book-stages test test-all bench expected clean distclean
+.PHONY: all venv data book book-stages test test-all bench expected readme clean distclean
 
 # One BLAS thread a process. The build runs as many processes as there are cores (the renders'
 # workers, book/parallel.py's jobs, the notebooks' kernels), and OpenBLAS's own threads, one per
@@ -139,6 +140,10 @@ test-all: venv
 # (explain the change in its commit)
 expected: venv
 	@$(call timed,expected,$(PY) tests/table_run.py $(if $(WORKDIR),--workdir $(WORKDIR)))
+
+# the README's headline results and picture, computed from the last `make book` (commit both)
+readme: venv
+	@$(PY) docs/headline.py
 
 bench: venv
 	@shopt -s nullglob; scripts=(bench/*.py); \

@@ -23,7 +23,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from replicate.aam import AAMTracker, build_from_annotations  # noqa: E402
-from replicate.aam.evaluate import landmark_errors, longest_run  # noqa: E402
+from replicate.aam.diagnostics import landmark_errors, longest_run  # noqa: E402
 from replicate.video import VideoReader  # noqa: E402
 
 cv2.setNumThreads(1)

@@ -7,7 +7,7 @@ import pytest
 from data_synth.generate import render_sequence
 from replicate.aam import AAM, AAMFitter, AAMTracker, build_from_annotations, to_grey
 from replicate.aam.warp import to_grey_window
-from replicate.aam.evaluate import encode_video, landmark_errors, longest_run, mode_correlations
+from replicate.aam.diagnostics import encode_video, landmark_errors, longest_run, mode_correlations
 from replicate.landmarks import read_annotation_folder, write_pts
 from replicate.mesh import triangulate, warp_mesh
 from replicate.procrustes import (align_similarity, apply_similarity, compose_similarity,

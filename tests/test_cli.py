@@ -125,7 +125,7 @@ def test_one_based_names_and_no_frame_zero(clip, tmp_path):
     """300-VW numbers the first frame 1; and tracking must not need frame 0 annotated."""
     import shutil as sh
 
-    from replicate.aam.evaluate import landmark_errors
+    from replicate.aam.diagnostics import landmark_errors
     from replicate.tracking import track_video
 
     one_based = tmp_path / "one"

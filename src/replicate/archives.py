@@ -49,7 +49,8 @@ def save_trajectory(path, kind: str, Y: np.ndarray, fps: float, arrays: dict | N
     return save_model(path, kind, {"Y": np.asarray(Y, float), **(arrays or {})}, {"fps": float(fps), **(meta or {})})
 
 
-def save_run_trajectories(path, Y: np.ndarray, fps: float, generated: dict, reference: np.ndarray | None = None) -> Path:
+def save_run_trajectories(path, Y: np.ndarray, fps: float, generated: dict | None = None,
+                          reference: np.ndarray | None = None) -> Path:
     """Write a run's ``trajectories.npz`` atomically.
 
     Parameters
@@ -58,14 +59,17 @@ def save_run_trajectories(path, Y: np.ndarray, fps: float, generated: dict, refe
     Y : (n_frames, d) ndarray
         The training trajectory.
     fps : float
-    generated : dict
+    generated : dict, optional
         One seed's trajectories (:func:`replicate.generators.generate`): every generator of
-        :data:`MODELS` fitted, ``labels`` and ``starts``.
+        :data:`MODELS` fitted, ``labels`` and ``starts``; None for a run tracked but not yet
+        modelled (a sweep's track task).
     reference : (n_reference, d) ndarray, optional
         The second take.
     """
-    arrays = dict(training=np.asarray(Y, float), fps=np.float64(fps), labels=generated["labels"],
-                  starts=generated["starts"], **{m: generated[m] for m in MODELS if m in generated})
+    arrays = dict(training=np.asarray(Y, float), fps=np.float64(fps))
+    if generated is not None:
+        arrays.update(labels=generated["labels"], starts=generated["starts"],
+                      **{m: generated[m] for m in MODELS if m in generated})
     if reference is not None:
         arrays["reference"] = np.asarray(reference, float)
     write_npz_atomic(path, arrays)

@@ -68,7 +68,16 @@ def _existing(path) -> Path:
 
 
 def _inputs(args) -> list[Path]:
-    return [Path(p) for p in (getattr(args, "video", None), getattr(args, "annotations", None)) if p]
+    return [Path(p) for p in (getattr(args, "video", None), getattr(args, "annotations", None),
+                              getattr(args, "reference_video", None), getattr(args, "reference_annotations", None))
+            if p]
+
+
+def _reference(args) -> tuple | None:
+    """The second take, ``(video, annotations)``, or None; both flags or neither."""
+    if bool(args.reference_video) != bool(args.reference_annotations):
+        raise CLIError("a second take needs both --reference-video and --reference-annotations")
+    return (args.reference_video, args.reference_annotations) if args.reference_video else None
 
 
 def _check_video(args) -> None:
@@ -122,9 +131,10 @@ def cmd_run(args) -> None:
     from .run import VideoRun
 
     _check_video(args)
+    reference = _reference(args)
     out = prepare_output(args.out, "run", _inputs(args))
     with output_folder(out, "run") as work:
-        run = VideoRun.track(args.video, _annotations(args, work), index_base=args.index_base,
+        run = VideoRun.track(args.video, _annotations(args, work), reference=reference, index_base=args.index_base,
                              progress=not args.quiet)
         report = _tracked(args, run.tracked)
         _log(args, f"tracked {len(run.Y)} frames ({report['global_searches']} global searches)")
@@ -153,6 +163,7 @@ def cmd_report(args) -> None:
         raise CLIError(f"the report template {template} is missing: reinstall the package "
                        "(it ships as package data)")
     _check_video(args)
+    reference = _reference(args) or ("", "")
     out = prepare_output(args.out, "report", _inputs(args))
     with output_folder(out, "report") as work:
         annotations = _annotations(args, work)
@@ -161,7 +172,8 @@ def cmd_report(args) -> None:
         (src / "_static").mkdir(parents=True)
         name = Path(args.video).stem
         params = dict(video=str(Path(args.video).resolve()), annotations=str(Path(annotations).resolve()),
-                      name=name, label=name, reference_video="", reference_annotations="",
+                      name=name, label=name, reference_video=str(Path(reference[0]).resolve()) if reference[0] else "",
+                      reference_annotations=str(Path(reference[1]).resolve()) if reference[1] else "",
                       n_groups=args.groups, seed=args.seed, n_seeds=args.seeds, junction=args.junction,
                       render_seconds=args.seconds, render_pose=args.pose,
                       index_base=args.index_base,
@@ -348,6 +360,10 @@ def _parser() -> argparse.ArgumentParser:
                        help="annotate N (>= 2) evenly spread frames with dlib instead (pip install -r requirements-dlib.txt)")
         s.add_argument("--out", required=True, help="output folder: new, empty, or an earlier result of this "
                                                     "command (replaced whole at the end)")
+        s.add_argument("--reference-video", metavar="VIDEO",
+                       help="a second take of the same behaviour, scored against as held-out data "
+                            "(default: the last 40%% of VIDEO, every model refitted to the rest)")
+        s.add_argument("--reference-annotations", metavar="DIR", help="the second take's .pts folder")
         index_base(s)
         groups(s)
         s.add_argument("--seed", type=_at_least(0), default=0, help="the first generation seed (>= 0; 0)")

@@ -19,7 +19,7 @@ import numpy as np
 from .errors import InputError
 
 __all__ = ["frame_strip", "draw_landmarks", "mode_gallery", "fit_before_after", "errors_over_time", "trajectory_3d",
-           "basin_plot", "capacity_curves", "acceleration_spectrum"]
+           "basin_plot", "capacity_curves", "acceleration_spectrum", "overlap_scores"]
 
 
 def frame_strip(frames, times: Sequence[float] | None = None, ncols: int | None = None,
@@ -260,7 +260,7 @@ def basin_plot(basin: dict):
     Parameters
     ----------
     basin : dict
-        From :func:`replicate.aam.evaluate.convergence_basin`.
+        From :func:`replicate.aam.diagnostics.convergence_basin`.
 
     Returns
     -------
@@ -354,3 +354,49 @@ def acceleration_spectrum(trajectories: dict, fps: float, mode: int = 0, ax=None
     ax.legend(fontsize=8)
     ax.figure.tight_layout()
     return ax.figure
+
+
+#: The generators :func:`overlap_scores` draws, with their legend titles.
+SCORED = {"ours": "ours", "ours_no_residuals": "ours, no residuals", "ar2": "AR(2)", "iid": "i.i.d. (floor)"}
+
+
+def overlap_scores(evaluations: dict, generators: dict | None = None):
+    """Table 1 as bars: each generator's mean overlap per video, with ±2 standard errors over the seeds.
+
+    Parameters
+    ----------
+    evaluations : dict of str to replicate.results.Evaluation
+        One per video, keyed by its title on the x axis.
+    generators : dict of str to str, optional
+        The generators to draw and their legend titles (default :data:`SCORED`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Rows: against the training video, held out; columns: position, speed. A generator a
+        video did not score (held out on too short a split) leaves its bar out.
+    """
+    import matplotlib.pyplot as plt
+
+    generators = generators or SCORED
+    titles = list(evaluations)
+    fig, axes = plt.subplots(2, 2, figsize=(9, 5.6), sharey=True)
+    width = 0.8 / len(generators)
+    x = np.arange(len(titles))
+    for row, (side, side_title) in enumerate((("training", "against the training video"), ("heldout", "held out"))):
+        for col, kind in enumerate(("position", "speed")):
+            ax = axes[row, col]
+            for k, (m, label) in enumerate(generators.items()):
+                scores = [evaluations[t].score(side, m, kind) for t in titles]
+                mean = np.array([np.nan if s is None else s.mean for s in scores])
+                se = np.array([np.nan if s is None else s.se for s in scores])
+                ax.bar(x + (k - (len(generators) - 1) / 2) * width, mean, width, yerr=2 * se, capsize=2,
+                       label=label if row == col == 0 else None)
+            ax.set_xticks(x, titles, fontsize=8)
+            ax.set_ylim(0, 1)
+            ax.set_title(f"{kind}, {side_title}", fontsize=10)
+            ax.grid(axis="y", alpha=0.3)
+        axes[row, 0].set_ylabel("Bhattacharyya overlap")
+    fig.legend(loc="lower center", ncol=len(generators), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    return fig

@@ -11,7 +11,7 @@ from ..landmarks import read_annotation_folder
 from ..video import VideoReader
 from .build import build_model
 from .capacity import shape_floor
-from .evaluate import landmark_errors
+from .diagnostics import landmark_errors
 from .tracker import AAMTracker
 
 __all__ = ["accuracy_between_annotations", "CAPACITIES"]

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..procrustes import align_similarity, apply_similarity, invert_similarity
-from .evaluate import landmark_errors
+from .diagnostics import landmark_errors
 from .fitter import AAMFitter
 from .model import AAM, TrainingFrames
 

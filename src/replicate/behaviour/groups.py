@@ -54,12 +54,9 @@ class GroupModel(RequiresFit):
         0). That shape matters because a piece's share of the frames grows with its
         duration: in a group of short pieces and one long look-away, the look-away's frames
         are a third of the group's and carry most of its spread, which a Gaussian spreads
-        over short and long draws alike (on the real clip ``cap12_edit`` its generated frames
-        kept a third of that group's mean square in the fourth mode, and the clip's modes 4
-        and 5 spread 0.71 and 0.79 times as wide as the data; 0.85 and 0.86 with kernels).
-        Drawn pieces then also keep their members' speed through the nodes: V1's
-        junction/within step ratio rose from 1.15 to 1.29 (the data's own: 2.1), and its
-        held-out position fell below that without residuals (0.725 against 0.730).
+        over short and long draws alike, narrowing the modes that look-away moves. Drawn
+        pieces then also keep their members' speed through the nodes, which brings the
+        junction/within step ratio nearer the data's own (the Real footage page measures both).
         ``"duration"`` keeps the Gaussian but takes the piece's duration from the members: it
         picks a member's duration ``D_i`` at random and draws ``b`` from the Gaussian given
         that the piece's last timing is ``D_i`` (within the residual the kept modes leave of

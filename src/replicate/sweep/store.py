@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..archives import load_trajectory
 from ..behaviour import BehaviourModel
 from ..compare import Overlap
 from ..evaluation import Fitted
@@ -47,10 +48,11 @@ def _overlaps_from_json(scores: dict) -> dict:
 
 def load_track(path: Path) -> dict:
     """A track task's result: ``{"Y", "reference", "fps"}``."""
-    with np.load(path / "trajectory.npz", allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
-    meta = read_json(path / "track.json")
-    return {"Y": arrays["Y"], "reference": arrays.get("reference"), "fps": meta["fps"]}
+    Y, fps = load_trajectory(path / "trajectories.npz")
+    with np.load(path / "trajectories.npz", allow_pickle=False) as z:
+        has_reference = "reference" in z.files
+    reference = load_trajectory(path / "trajectories.npz", "reference")[0] if has_reference else None
+    return {"Y": Y, "reference": reference, "fps": fps}
 
 
 def save_models(path: Path, prefix: str, models: dict) -> None:

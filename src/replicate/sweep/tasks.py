@@ -11,7 +11,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..archives import load_trajectory, split_source
+from ..archives import load_trajectory, save_run_trajectories, split_source
 from ..errors import one_line
 from ..evaluation import assemble, fit, run_seed
 from ..io import write_json, write_npz_atomic
@@ -48,7 +48,8 @@ def _stage(root, task: Task, compute, load, inputs):
 
 
 def track_task(root, task: Task, entry: VideoEntry):
-    """Track the video (or read the trajectory), with its second take; store ``trajectory.npz`` and ``track.json``."""
+    """Track the video (or read the trajectory), with its second take; store ``trajectories.npz``
+    (:func:`~replicate.archives.save_run_trajectories`) and ``track.json``."""
     def compute(tmp: Path):
         t = time.perf_counter()
         report = None
@@ -71,8 +72,7 @@ def track_task(root, task: Task, entry: VideoEntry):
                                        index_base=entry.index_base).c
         if entry.frames is not None:
             Y = Y[:entry.frames]
-        arrays = {"Y": Y} if reference is None else {"Y": Y, "reference": reference}
-        write_npz_atomic(tmp / "trajectory.npz", arrays)
+        save_run_trajectories(tmp / "trajectories.npz", Y, fps, reference=reference)
         write_json(tmp / "track.json", {"video": entry.name, "source": entry.trajectory or entry.video,
                                          "fps": float(fps), "frames": len(Y), "d": Y.shape[1],
                                          "reference_frames": None if reference is None else len(reference),
