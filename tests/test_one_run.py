@@ -1,6 +1,6 @@
 """One per-video run, whichever door it comes in by: `replicate run`, the per-video template
-(through `replicate report`) and a one-video sweep give equal evaluations, and every file they
-write reads back with the library's own readers."""
+(through `replicate report`), `replicate.run_video` and a one-video sweep give equal evaluations,
+and every file they write reads back with the library's own readers."""
 
 import json
 import os
@@ -39,8 +39,16 @@ def _worker_environment() -> dict:
     """The environment Dask starts its workers in (one BLAS thread): OpenBLAS's last bits depend
     on its thread count, so the command's processes must run with the same to be comparable."""
     import dask
+    import distributed  # noqa: F401  (it registers the configuration read here)
 
     return {**os.environ, **{k: str(v) for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()}}
+
+
+API = """
+import replicate
+replicate.run_video("no/video.mp4", "no/annotations", reference=("no-take2/video.mp4", "no-take2/annotations"),
+                    n_seeds={seeds}, render_seconds=None, out="api")
+"""
 
 
 def replicate(*args):
@@ -66,6 +74,7 @@ def runs(tmp_path_factory):
     try:
         replicate("run", *video, "--out", "run")
         replicate("report", *video, "--out", "report")
+        subprocess.run([sys.executable, "-c", API.format(seeds=SEEDS)], check=True, env=_worker_environment())
         (root / "sweep.toml").write_text(SWEEP.format(seeds=SEEDS))
         swept = run_sweep(read_sweep(root / "sweep.toml"), workers=1, progress=False)
     finally:
@@ -73,13 +82,13 @@ def runs(tmp_path_factory):
     assert swept.errors == 0
     (setting,) = (root / "sweep" / "tasks" / "setting").iterdir()
     (track,) = (root / "sweep" / "tasks" / "track").iterdir()
-    return {"root": root, "run": root / "run", "report": root / "report" / "results" / "video",
+    return {"root": root, "run": root / "run", "api": root / "api", "report": root / "report" / "results" / "video",
             "sweep": setting, "track": track}
 
 
 def test_the_three_paths_give_equal_evaluations(runs):
-    run, report, sweep = (Evaluation.from_json(runs[p] / "results.json") for p in ("run", "report", "sweep"))
-    assert run == report == sweep
+    run, report, api, sweep = (Evaluation.from_json(runs[p] / "results.json") for p in ("run", "report", "api", "sweep"))
+    assert run == report == api == sweep
     # equal in what they found, not vacuously: the held-out side is the second take, every seed scored
     assert run.heldout["kind"] == "second take"
     assert all(run.score(side, "ours", kind).n == SEEDS for side in ("training", "heldout")
@@ -90,7 +99,7 @@ def test_the_three_paths_give_equal_evaluations(runs):
 
 
 def test_every_results_file_round_trips(runs, tmp_path):
-    for path in ("run", "report", "sweep"):
+    for path in ("run", "report", "api", "sweep"):
         ev = Evaluation.from_json(runs[path] / "results.json")
         ev.to_json(tmp_path / f"{path}.json")
         again = Evaluation.from_json(tmp_path / f"{path}.json")
