@@ -255,7 +255,8 @@ def trajectory_3d(trajectories: dict, modes=(0, 1, 2), title: str | None = None,
 
 
 def basin_plot(basin: dict):
-    """Success rate against initial displacement, one panel per kind of displacement.
+    """Success rate against initial displacement, one panel per kind of displacement (shift,
+    rotation, scale), as :func:`~replicate.aam.diagnostics.convergence_basin` measures it.
 
     Parameters
     ----------
@@ -265,6 +266,7 @@ def basin_plot(basin: dict):
     Returns
     -------
     matplotlib.figure.Figure
+        One panel per kind of displacement, the success rate in percent.
     """
     import matplotlib.pyplot as plt
 

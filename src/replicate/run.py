@@ -187,17 +187,13 @@ def run_video(video, annotations, *, reference: tuple | None = None, index_base:
               seed: int = 0, pairs: str = "upper", junction: str = "smooth", render_seconds: float | None = 60.0,
               render_pose: bool = True, out=None, cache_dir=None, name: str | None = None, label: str | None = None,
               progress: bool = False, **behaviour_params) -> VideoRun:
-    """Track, evaluate, render and save one video.
+    """Track, evaluate, render and save one video: :meth:`VideoRun.track`, :meth:`VideoRun.evaluate`,
+    :meth:`VideoRun.render` and :meth:`VideoRun.save`.
 
     Parameters
     ----------
-    video : str or Path
-    annotations : str or Path
-        Folder of ``.pts`` files named by frame index.
-    reference : (video, annotations), optional
-        A second take of the same behaviour (the held-out data); without it the held-out data are
-        the last 40% of the video.
-    index_base : int
+    video, annotations, reference, index_base, cache_dir, name, label, progress :
+        As in :meth:`VideoRun.track` (without ``reference``, the last 40% of the video is held out).
     n_seeds, seed, pairs, junction :
         As in :func:`replicate.evaluation.evaluate`.
     render_seconds : float or None
@@ -207,10 +203,6 @@ def run_video(video, annotations, *, reference: tuple | None = None, index_base:
     out : str or Path, optional
         The folder to save the run into (:data:`RUN_FILES` and the videos); None saves nothing
         (and renders nothing).
-    cache_dir : str or Path, optional
-        Keep the tracking for later runs (:mod:`replicate.tracking`).
-    name, label : str, optional
-    progress : bool
     **behaviour_params
         Passed to :class:`replicate.behaviour.BehaviourModel` (``n_groups``, ``n_neighbours``, ``every``).
 
