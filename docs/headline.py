@@ -22,6 +22,11 @@ BEGIN = "<!-- headline: written by `make readme` from the built book; edits here
 END = "<!-- /headline -->"
 
 
+def _estimate(score) -> str:
+    """``0.724 ± 0.004``; a standard error under 0.0005 as ``< 0.001`` rather than a zero."""
+    return f"{score.mean:.3f} ± {score.se:.3f}" if score.se >= 5e-4 else f"{score.mean:.3f} ± < 0.001"
+
+
 def headline_table(evaluations: dict) -> str:
     """A Markdown table: per video, ours and AR(2) held out (mean ± standard error) and the verdicts."""
     from replicate.book import markdown_table
@@ -32,8 +37,7 @@ def headline_table(evaluations: dict) -> str:
         cells = []
         for kind in ("position", "speed"):
             ours, ar2 = ev.score("heldout", "ours", kind), ev.score("heldout", "ar2", kind)
-            cells.append("–" if ours is None or ar2 is None else
-                         f"{ours.mean:.3f} ± {ours.se:.3f} vs {ar2.mean:.3f} ± {ar2.se:.3f}")
+            cells.append("–" if ours is None or ar2 is None else f"{_estimate(ours)} vs {_estimate(ar2)}")
         counts = combine(list(ev.verdicts().values()))
         rows.append([f"{ev.label} `{name}`", f"{ev.frames}", *cells,
                      f"{counts['holds']} hold, {counts['fails']} fail, {counts['inconclusive']} inconclusive"])
