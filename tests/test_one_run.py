@@ -140,3 +140,27 @@ def test_every_archive_reads_with_load_trajectory(runs, tmp_path):
     Y, _ = load_trajectory(tmp_path / "track.npz")
     assert np.array_equal(Y, training["run"])
     assert load_trajectory(tmp_path / "gen.npz")[0].shape == (50, BehaviourModel.load(runs["run"] / "ours.npz").d_)
+
+
+def test_the_readme_headline_is_computed_from_results(runs, tmp_path):
+    """`make readme`: the table between the README's markers and the picture come from the results files."""
+    import importlib.util
+    import shutil
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("headline", Path(__file__).resolve().parents[1] / "docs" / "headline.py")
+    headline = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(headline)
+    (tmp_path / "results" / "no").mkdir(parents=True)
+    shutil.copy(runs["run"] / "results.json", tmp_path / "results" / "no" / "results.json")
+    readme = tmp_path / "README.md"
+    readme.write_text(f"before\n{headline.BEGIN}\nstale\n{headline.END}\nafter\n")
+    args = ["--results", tmp_path / "results", "--readme", readme, "--figure", tmp_path / "h.png"]
+    assert headline.main([str(a) for a in args]) == 0
+    text = readme.read_text()
+    ev = Evaluation.from_json(runs["run"] / "results.json")
+    ours = ev.score("heldout", "ours", "position")
+    assert "stale" not in text and text.startswith("before\n") and text.endswith("after\n")
+    assert f"| {ev.label} `no` | {ev.frames} | {ours.mean:.3f}" in text
+    assert (tmp_path / "h.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert headline.main(["--results", str(tmp_path / "none"), "--readme", str(readme)]) == 2
