@@ -182,6 +182,20 @@ def test_one_draw_joined_several_ways_is_each_junction_alone(model):
         model.sample_junctions(100, junctions=("kinked",))
 
 
+def test_the_parts_of_a_generated_trajectory_add_up(model):
+    """With the same seed, the residual process is one series, added with any junction or none:
+    pieces as drawn, junction corrections and residual can each be measured alone."""
+    kw = dict(rng=6, junctions=("smooth", "none"))
+    on, off, default = (model.sample_junctions(700, residual=r, **kw) for r in (True, False, None))
+    noise = on["none"][0] - off["none"][0]
+    assert np.abs(noise).max() > 0
+    np.testing.assert_allclose(on["smooth"][0] - off["smooth"][0], noise, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(default["smooth"][0], on["smooth"][0])
+    np.testing.assert_array_equal(default["none"][0], off["none"][0])
+    for j in kw["junctions"]:
+        np.testing.assert_array_equal(on[j][2], off[j][2])          # the same pieces
+
+
 @pytest.mark.parametrize("junction, reach", [("linear", 1.0), ("early", 0.5)])
 def test_residual_models_are_exact(plain_model, junction, reach):
     """The same seed makes the same pieces with and without residuals; on each piece their

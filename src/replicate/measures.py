@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["junction_jumps", "high_frequency_ratio", "swing_rate", "memorisation", "dispersion",
+__all__ = ["junction_jumps", "high_frequency_ratio", "acceleration_power", "swing_rate", "memorisation", "dispersion",
            "piece_weighted_spread", "spread", "dispersion_se"]
 
 
@@ -53,14 +53,38 @@ def high_frequency_ratio(Y: np.ndarray, reference: np.ndarray, fps: float, above
 
     Values well above 1 mean jitter: frame-to-frame shaking that the original does not have.
     """
+    return acceleration_power(Y, fps, above) / acceleration_power(reference, fps, above)
+
+
+def acceleration_power(Y: np.ndarray, fps: float, above: float = 5.0, starts: np.ndarray | None = None) -> float:
+    """Welch power of the acceleration (second difference) above ``above`` Hz, summed over modes.
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+    fps : float
+    above : float
+    starts : (n_pieces,) int ndarray, optional
+        Where pieces start: the accelerations whose three frames straddle a start are left
+        out (set to 0 and the power rescaled by the share kept), to measure within pieces only.
+
+    Returns
+    -------
+    float
+    """
     from scipy.signal import welch
 
-    def power(X):
-        acc = np.diff(np.asarray(X, float), n=2, axis=0)
-        f, p = welch(acc, fs=fps, nperseg=min(256, len(acc)), axis=0)
-        return p[f >= above].sum()
-
-    return float(power(Y) / power(reference))
+    acc = np.diff(np.asarray(Y, float), n=2, axis=0)
+    keep = np.ones(len(acc), bool)
+    if starts is not None:
+        s = np.asarray(starts, int)
+        s = s[s > 0]
+        # acc[t] uses frames t, t+1, t+2: it straddles start s for t = s - 2 and t = s - 1
+        for shift in (2, 1):
+            keep[np.clip(s - shift, 0, len(acc) - 1)] = False
+        acc = np.where(keep[:, None], acc, 0.0)
+    f, p = welch(acc, fs=fps, nperseg=min(256, len(acc)), axis=0)
+    return float(p[f >= above].sum() / max(keep.mean(), 1e-12))
 
 
 def swing_rate(Y: np.ndarray, fps: float, mode: int = 0, reference: np.ndarray | None = None,

@@ -484,18 +484,25 @@ class BehaviourModel(RequiresFit):
         """
         return self.sample_junctions(n_frames, rng, (junction,))[junction]
 
-    def sample_junctions(self, n_frames: int, rng=None, junctions=("smooth", "none")) -> dict:
+    def sample_junctions(self, n_frames: int, rng=None, junctions=("smooth", "none"), residual: bool | None = None) -> dict:
         """The same drawn pieces joined each way of ``junctions``: for each, what
         :meth:`sample_pieces` returns with that junction and the same ``rng``.
 
         The labels, the pieces and the residual process are drawn once (every junction but
-        ``"condition"`` draws the same ones; ``"condition"`` cannot be mixed with another).
+        ``"condition"`` draws the same ones; ``"condition"`` cannot be mixed with another), so
+        that the parts of a generated trajectory can be measured one by one: the pieces as
+        drawn (``"none"``, ``residual=False``), the junction corrections (another junction,
+        ``residual=False``) and the residual process (``residual=True``, with any junction).
 
         Parameters
         ----------
         n_frames : int
         rng : None, int or numpy.random.Generator
         junctions : sequence of {"smooth", "early", "linear", "condition", "none"}
+        residual : bool, optional
+            Add the residual process (:attr:`residual_`, where there is one) to every junction's
+            trajectory (True) or to none (False); default as :meth:`sample_pieces`, to every
+            junction but ``"none"``. The same ``rng`` draws the same pieces either way.
 
         Returns
         -------
@@ -513,11 +520,12 @@ class BehaviourModel(RequiresFit):
             raise InputError(f"junctions={tuple(junctions)}: \"condition\" draws its own pieces; sample it alone")
         rng = np.random.default_rng(rng)
         labels, pieces = self._draw_pieces(int(n_frames), rng, condition)
-        residual = None
-        if self.residual_ is not None and set(junctions) - {"none"}:
-            residual = self.residual_.simulate(int(n_frames) + RESIDUAL_BURN_IN, rng=rng,
-                                               initial=np.zeros((2, self.d_)))[RESIDUAL_BURN_IN:]
-        return {junction: self._join(labels, pieces, int(n_frames), junction, residual) for junction in junctions}
+        added = {j: (j != "none") if residual is None else bool(residual) for j in junctions}
+        noise = None
+        if self.residual_ is not None and any(added.values()):
+            noise = self.residual_.simulate(int(n_frames) + RESIDUAL_BURN_IN, rng=rng,
+                                            initial=np.zeros((2, self.d_)))[RESIDUAL_BURN_IN:]
+        return {j: self._join(labels, pieces, int(n_frames), j, noise if added[j] else None) for j in junctions}
 
     def _draw_pieces(self, n_frames: int, rng, condition: bool) -> tuple[list[int], list[np.ndarray]]:
         """Group labels and their pieces' frames as drawn (each starting at its own first point),
@@ -538,8 +546,8 @@ class BehaviourModel(RequiresFit):
 
     def _join(self, labels: list[int], pieces: list[np.ndarray], n_frames: int, junction: str,
               residual: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Drawn pieces joined by ``junction`` (:meth:`sample_pieces`), plus the residual
-        process's ``(n_frames, d)`` output unless ``junction`` is ``"none"``."""
+        """Drawn pieces joined by ``junction`` (:meth:`sample_pieces`), plus ``residual``, the
+        residual process's ``(n_frames, d)`` output, where given."""
         if not pieces:
             return np.zeros((0, self.d_)), np.zeros(0, int), np.zeros(0, int)
         frames, end, velocity = [], None, None
@@ -557,7 +565,7 @@ class BehaviourModel(RequiresFit):
             frames.append(piece[:-1])
         lengths = np.array([len(p) - 1 for p in pieces])
         Y = np.concatenate(frames)[:n_frames]
-        if junction != "none" and residual is not None:
+        if residual is not None:
             Y = Y + residual
         return Y, np.repeat(labels, lengths)[:n_frames], np.r_[0, np.cumsum(lengths)[:-1]]
 

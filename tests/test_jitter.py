@@ -1,0 +1,58 @@
+"""Tracing a generated trajectory's high-frequency power to its parts (replicate.jitter)."""
+
+import numpy as np
+import pytest
+
+from replicate.behaviour import BehaviourModel
+from replicate.errors import InputError
+from replicate.jitter import SOURCES, jitter_sources
+from replicate.measures import acceleration_power, high_frequency_ratio
+from test_behaviour_model import FPS, N_NEIGHBOURS, behaviour_source
+
+
+@pytest.fixture(scope="module")
+def source():
+    return behaviour_source(2000, seed=3)[0]
+
+
+@pytest.fixture(scope="module")
+def model(source):
+    return BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(source, FPS)
+
+
+def test_power_within_pieces_leaves_the_junctions_out():
+    """Steps added at piece starts dominate the acceleration's power; measured within the pieces
+    it is the smooth signal's again (up to the share of accelerations left out)."""
+    t = np.arange(1000) / FPS
+    smooth = np.c_[np.sin(2 * np.pi * t), np.cos(2 * np.pi * 0.7 * t)]
+    smooth += 0.01 * np.random.default_rng(0).standard_normal(smooth.shape)      # white: power at every frequency
+    starts = np.arange(0, 1000, 37)
+    jumps = np.cumsum(np.isin(np.arange(1000), starts[1:]))[:, None] * np.array([[0.5, -0.3]])
+    within = acceleration_power(smooth + jumps, FPS, starts=starts)
+    assert acceleration_power(smooth + jumps, FPS) > 3 * acceleration_power(smooth, FPS)
+    assert within == pytest.approx(acceleration_power(smooth, FPS), rel=0.1)
+
+
+def test_the_generated_part_is_the_models_own_jitter(model, source):
+    """"generated" is the jitter the evaluation reports, seed by seed; the parts are finite and
+    the residual process adds power of its own."""
+    sources = jitter_sources(model, source, FPS, n_frames=1500, seeds=(4, 5))
+    assert list(sources) == list(SOURCES)
+    expected = [high_frequency_ratio(model.sample_pieces(1500, rng=s)[0], source, FPS) for s in (4, 5)]
+    assert sources["generated"][0] == pytest.approx(np.mean(expected), rel=1e-12)
+    assert sources["residual"][0] > 0
+    assert all(np.isfinite(m) and m >= 0 and se >= 0 for m, se in sources.values())
+
+
+def test_without_a_residual_process_the_residual_part_is_zero(source):
+    plain = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS, residual_process=False).fit(source, FPS)
+    sources = jitter_sources(plain, source, FPS, n_frames=800, seeds=(0, 1))
+    assert sources["residual"] == (0.0, 0.0)
+    assert sources["generated"] == pytest.approx(sources["pieces + junctions"], rel=1e-12)
+
+
+def test_bad_requests_are_refused(model, source):
+    with pytest.raises(InputError, match="no corrections"):
+        jitter_sources(model, source, FPS, junction="none")
+    with pytest.raises(InputError, match="at least one seed"):
+        jitter_sources(model, source, FPS, seeds=())
