@@ -115,7 +115,7 @@ def test_a_signal_during_the_swap_waits_for_it(clip, earlier, tmp_path, signum):
     assert r.returncode == 128 + signum, r.stderr
     assert [p.name for p in ws.iterdir()] == ["result"]
     new = json.loads((ws / "result" / "results.json").read_text())
-    assert new["seconds"] != old["seconds"]             # the new result, whole
+    assert new["timings"] != old["timings"]             # the new result, whole
     assert {p.name for p in (ws / "result").iterdir()} == {p.name for p in earlier.iterdir()}
 
 
