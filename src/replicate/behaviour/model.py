@@ -11,7 +11,7 @@ from ..ar import AR2Process, fit_ar2
 from .._checks import RequiresFit, as_trajectory, check_fitted, check_fps, sequence_lengths
 from ..errors import InputError
 from ..io import read_model, save_model
-from ..measures import spread
+from ..measures import acceleration_power, spread
 from .groups import DENSITIES, GroupModel, split_vector
 from .clustering import GroupingResult, group_subtrajectories
 from .segmentation import Segmentation, segment
@@ -43,6 +43,14 @@ SMOOTH_FRAMES = 4
 DURATION_TEST_MEMBERS, DURATION_TEST_LEVEL = 8, 0.01
 #: Frames the residual process runs before its output is used, to forget its zero start.
 RESIDUAL_BURN_IN = 100
+#: Seed and least length of the sample that :meth:`BehaviourModel.fit` measures the joined pieces'
+#: high-frequency power on, to set the residual process's level (``residual_level="matched"``).
+MATCH_SEED, MATCH_FRAMES = 0, 5000
+#: Frequency (Hz) above which the residual's level matches the data's acceleration power: the
+#: jitter claim's 5 Hz, or a fifth of the frame rate for videos slower than 25 fps.
+MATCH_ABOVE = 5.0
+#: How the residual process's level is set (see :class:`BehaviourModel`).
+RESIDUAL_LEVELS = ("matched", "fitted")
 #: The paper's fixed settings, the raw timings of its sub-trajectory vectors, its Gaussian groups, and
 #: generated timings made monotone by their running maximum.
 PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0, "group_density": "gaussian",
@@ -205,6 +213,21 @@ class BehaviourModel(RequiresFit):
         quick small movements), without which generated pieces are smoother than the data (on
         the 20000-frame V3, 0.67 of its acceleration power above 5 Hz, and behind AR(2) in
         speed). False reproduces the paper's ``R`` = junction correction only.
+    residual_level : {"fitted", "matched"}, default "fitted"
+        How loud the residual process runs. ``"fitted"`` keeps the AR(2) fitted to the
+        misfits. The drawn pieces carry detail of their own, though (their drawn timings warp
+        them, and the kept modes hold part of the recording's noise), and the junctions bend
+        them: on a trajectory sampled from a known model plus white noise, the fitted level
+        generated 1.2-1.3 times the data's acceleration power above 5 Hz at noise 5% of each
+        parameter's spread and 0.5-0.6 at 20-30% (an AR(2) fitted to smooth misfit plus noise
+        under-states the noise). ``"matched"`` scales the process's innovations by
+        :attr:`residual_scale_` so that the joined pieces' power above :data:`MATCH_ABOVE` Hz,
+        measured on a sample of at least :data:`MATCH_FRAMES` frames, plus the residual's is
+        the training's, and switches the residual off where the joined pieces alone reach it.
+        It is not the default: a calibration makes up for any excess of the pieces and the
+        junctions, so it hides their causes rather than removing them, and where the fitted
+        level falls short (V2, the real clips) the louder residual lowers the speed overlap
+        further below that of the pieces laid end to end.
     junction : {"smooth", "early", "linear", "condition", "none"}, default "smooth"
         How :meth:`sample`'s pieces meet (see :meth:`sample_pieces`).
 
@@ -231,7 +254,10 @@ class BehaviourModel(RequiresFit):
     residual_ : AR2Process or None
         The residual process (zero mean), fitted to the members' misfits in the runs of
         consecutive pieces; None when ``residual_process`` is False, when there are too few
-        frames for an AR(2) fit in ``d`` dimensions, or when the fit is unstable.
+        frames for an AR(2) fit in ``d`` dimensions, when the fit is unstable, or when the
+        matched level is 0.
+    residual_scale_ : float
+        What the fitted process's innovations were multiplied by (1 for ``"fitted"``).
     fps_ : float
     d_ : int
         Number of parameters per frame.
@@ -263,7 +289,7 @@ class BehaviourModel(RequiresFit):
                  group_density: str = "auto", timing_floor: float | None = None, max_depth: int = 4,
                  p_min: float | None = None, epsilon: float | None = None,
                  divergence: str = "matusita", gamma_min: float = 0.0, residual_process: bool = True,
-                 junction: str = "smooth"):
+                 residual_level: str = "fitted", junction: str = "smooth"):
         self.n_groups = n_groups
         self.n_neighbours = n_neighbours
         self.every = every
@@ -278,6 +304,7 @@ class BehaviourModel(RequiresFit):
         self.divergence = divergence
         self.gamma_min = gamma_min
         self.residual_process = residual_process
+        self.residual_level = residual_level
         self.junction = junction
 
     def get_params(self) -> dict:
@@ -285,7 +312,7 @@ class BehaviourModel(RequiresFit):
         return {k: getattr(self, k) for k in (
             "n_groups", "n_neighbours", "every", "n_samples", "time_weight", "group_components",
             "group_density", "timing_floor", "max_depth", "p_min", "epsilon", "divergence", "gamma_min",
-            "residual_process", "junction")}
+            "residual_process", "residual_level", "junction")}
 
     def fit(self, Y, fps: float, lengths=None, segmentation: Segmentation | None = None) -> "BehaviourModel":
         """Learn the model from a trajectory.
@@ -319,6 +346,8 @@ class BehaviourModel(RequiresFit):
         lengths = sequence_lengths(lengths, len(Y))
         if self.group_density not in GROUP_DENSITIES:
             raise InputError(f"group_density={self.group_density!r} must be one of {GROUP_DENSITIES}")
+        if self.residual_level not in RESIDUAL_LEVELS:
+            raise InputError(f"residual_level={self.residual_level!r} must be one of {RESIDUAL_LEVELS}")
         if self.timing_floor is not None and not 0 <= self.timing_floor < 1:
             raise InputError(f"timing_floor={self.timing_floor} must lie in [0, 1) "
                              "(a fraction of the mean time step)")
@@ -373,7 +402,27 @@ class BehaviourModel(RequiresFit):
         self.groups_, self.vlmm_ = groups, vlmm
         self.fps_, self.d_, self.n_groups_ = fps, Y.shape[1], K
         self.residual_ = self._fit_residual(Y, sub, vectors) if self.residual_process else None
+        self.residual_scale_ = 1.0
+        if self.residual_ is not None and self.residual_level == "matched" and self.junction != "none":
+            self._match_residual(Y, np.cumsum(lengths)[:-1])
         return self
+
+    def _match_residual(self, Y: np.ndarray, boundaries: np.ndarray):
+        """Scale :attr:`residual_` so that the generated trajectory has ``Y``'s acceleration
+        power above :data:`MATCH_ABOVE` Hz (see ``residual_level``), leaving out the steps
+        across the ``boundaries`` between its sequences; powers of independent parts add."""
+        above = min(MATCH_ABOVE, self.fps_ / 5)
+        n = max(len(Y), MATCH_FRAMES)
+        rng = np.random.default_rng(MATCH_SEED)
+        joined = self.sample_junctions(n, rng, (self.junction,), residual=False)[self.junction][0]
+        noise = self.residual_.simulate(n + RESIDUAL_BURN_IN, rng=rng, initial=np.zeros((2, self.d_)))[RESIDUAL_BURN_IN:]
+        deficit = (acceleration_power(Y, self.fps_, above, boundaries if len(boundaries) else None)
+                   - acceleration_power(joined, self.fps_, above))
+        power = acceleration_power(noise, self.fps_, above)
+        self.residual_scale_ = float(np.sqrt(deficit / power)) if deficit > 0 and power > 0 else 0.0
+        r = self.residual_
+        self.residual_ = (AR2Process(r.mean, r.A1, r.A2, r.B0 * self.residual_scale_) if self.residual_scale_ > 0
+                          else None)
 
     def _fit_residual(self, Y: np.ndarray, sub, vectors: np.ndarray) -> AR2Process | None:
         """The AR(2) process of what each piece's group modes miss of it, frame by frame.
@@ -583,7 +632,7 @@ class BehaviourModel(RequiresFit):
         if self.residual_ is not None:
             arrays.update(residual_A1=self.residual_.A1, residual_A2=self.residual_.A2, residual_B0=self.residual_.B0)
         meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_, "time_weight": self.time_weight_,
-                "timing_floor": self.timing_floor_,
+                "timing_floor": self.timing_floor_, "residual_scale": self.residual_scale_,
                 "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
                 "vlmm": self.vlmm_.to_dict()}
         return save_model(path, _KIND, arrays, meta)
@@ -605,6 +654,7 @@ class BehaviourModel(RequiresFit):
         model.vlmm_ = VLMM.from_dict(meta["vlmm"])
         model.fps_, model.d_, model.time_weight_ = float(meta["fps"]), int(meta["d"]), float(meta["time_weight"])
         model.timing_floor_ = float(meta["timing_floor"])
+        model.residual_scale_ = float(meta.get("residual_scale", 1.0))
         model.residual_ = (AR2Process(np.zeros(model.d_), arrays["residual_A1"], arrays["residual_A2"],
                                       arrays["residual_B0"]) if "residual_A1" in arrays else None)
         return model
