@@ -32,11 +32,13 @@ from .errors import InputError
 from .generators import MODELS, fit_models, generate
 from .results import Evaluation
 
-__all__ = ["evaluate", "fit", "run_seed", "assemble", "score_ours", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
+__all__ = ["evaluate", "fit", "run_seed", "assemble", "score_ours", "folds", "N_FOLDS", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
            "OVERLAPS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES", "SEED_RANGE"]
 
 #: Share of the frames the models are trained on, for held-out scores without a second take.
 TRAIN_SHARE = 0.6
+#: Contiguous folds of :func:`folds`: train on two thirds, score on the third.
+N_FOLDS = 3
 OVERLAPS = ("position", "speed")
 #: A group the VLMM misses with at least this probability in a generated trajectory is rare.
 RARE = 0.05
@@ -388,6 +390,67 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
     }
     results["findings"] = {k: f.to_dict() for k, f in findings.findings(results).items()}
     return Evaluation(results)
+
+
+def folds(Y: np.ndarray, fps: float, *, n_folds: int = N_FOLDS, n_seeds: int = 3, seed: int = 0,
+          pairs: str = "upper", junction: str = "smooth", **behaviour_params) -> dict:
+    """Held-out scores over contiguous folds: every generator trained on all folds but one
+    (concatenated as separate sequences) and scored against the one left out, each in turn.
+
+    One 60/40 split scores the clip's end only, and a clip whose behaviour changes over time
+    can favour one generator there by chance; the spread over folds shows how much the held-out
+    scores depend on which part is held out.
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+    fps : float
+    n_folds : int
+        At least 2; each fold needs enough frames for the models of the others.
+    n_seeds, seed, pairs, junction :
+        As in :func:`evaluate`; each fold generates as many frames as it trains on.
+    **behaviour_params
+        Passed to :class:`replicate.behaviour.BehaviourModel`.
+
+    Returns
+    -------
+    dict
+        ``folds``: per fold, ``frames`` (its first and one-past-last frame), ``scores``
+        (``{model: {kind: mean µ over the seeds}}`` for :data:`~replicate.generators.MODELS`
+        fitted, and ``replay``, the training frames themselves) and ``note`` where AR(2)'s fit
+        is unstable and left out; ``summary``: ``{model: {kind: {"mean", "spread", "folds"}}}``
+        over the folds that score the model (``spread`` the standard deviation, ``ddof=1``),
+        with ``ours - ar2`` for the folds that score both; ``n_folds``, ``n_seeds``, ``seed``.
+    """
+    Y = np.asarray(Y, float)
+    if int(n_folds) != n_folds or n_folds < 2:
+        raise InputError(f"n_folds={n_folds} must be an integer of at least 2")
+    bounds = np.linspace(0, len(Y), int(n_folds) + 1).round().astype(int)
+    out = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        train, held = np.concatenate([Y[:a], Y[b:]]), Y[a:b]
+        lengths = [n for n in (a, len(Y) - b) if n > 0]
+        try:
+            models = fit_models(train, fps, require_stable_ar2=False, lengths=lengths, **behaviour_params)
+        except InputError as err:
+            raise InputError(f"fold of frames {a}-{b}: {err}") from None
+        gens = [generate(models, len(train), seed + k, junction=junction) for k in range(n_seeds)]
+        scores = {m: {kind: float(np.mean([compare(held, g[m], pairs=pairs)[kind].mu for g in gens]))
+                      for kind in OVERLAPS} for m in MODELS if m in gens[0]}
+        replay = compare(held, train, pairs=pairs)
+        scores["replay"] = {kind: replay[kind].mu for kind in OVERLAPS}
+        fold = {"frames": [int(a), int(b)], "scores": scores}
+        if "ar2" not in models:
+            fold["note"] = f"the AR(2) fit to the other {len(train)} frames is unstable, so AR(2) has no score here"
+        out.append(fold)
+    rows = {m: {kind: [f["scores"][m][kind] for f in out if m in f["scores"]] for kind in OVERLAPS}
+            for m in [*MODELS, "replay"]}
+    rows["ours - ar2"] = {kind: [f["scores"]["ours"][kind] - f["scores"]["ar2"][kind] for f in out
+                                 if "ar2" in f["scores"]] for kind in OVERLAPS}
+    summary = {m: {kind: {"mean": float(np.mean(v)), "spread": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0,
+                          "folds": len(v)} for kind, v in r.items() if v} for m, r in rows.items()}
+    return {"folds": out, "summary": {m: r for m, r in summary.items() if r},
+            "n_folds": int(n_folds), "n_seeds": int(n_seeds), "seed": int(seed)}
 
 
 def score_ours(Y: np.ndarray, fps: float, reference: np.ndarray, *, n_seeds: int = 3, seed: int = 0,

@@ -47,7 +47,7 @@ def require_frames(Y: np.ndarray, n_groups: int | None = None, what: str = "the 
                          f"2d + 3 = {2 * d + 3} for the AR(2) fit): use a longer video or fewer groups")
 
 
-def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, segmentation=None,
+def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, segmentation=None, lengths=None,
                **behaviour_params) -> dict:
     """Our behaviour model and every baseline of :data:`BASELINES`, fitted to ``Y``.
 
@@ -60,6 +60,9 @@ def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, segme
         diverge); with False, such a fit is left out of the result instead.
     segmentation : Segmentation, optional
         Passed to :meth:`BehaviourModel.fit` (nodes found before on the same frames).
+    lengths : (n_sequences,) int ndarray, optional
+        ``Y`` as several sequences concatenated (hmmlearn's convention): no model learns the
+        step from one sequence's end to the next one's start.
     **behaviour_params
         Passed to :class:`BehaviourModel` (``n_groups``, ``n_neighbours``, ``every``, ...).
 
@@ -71,12 +74,12 @@ def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, segme
     """
     Y = np.asarray(Y, float)
     require_frames(Y, behaviour_params.get("n_groups"))
-    baselines = {name: cls().fit(Y, fps) for name, cls in BASELINES.items()}
+    baselines = {name: cls().fit(Y, fps, lengths) for name, cls in BASELINES.items()}
     unstable = [g for g in baselines.values() if not g.is_stable()]
     if unstable and require_stable_ar2:
         raise InputError(f"the fit {unstable[0]!r} is unstable: its simulation would diverge; "
                          "use a longer or smoother trajectory")
-    models = {"ours": BehaviourModel(**behaviour_params).fit(Y, fps, segmentation=segmentation)}
+    models = {"ours": BehaviourModel(**behaviour_params).fit(Y, fps, lengths, segmentation=segmentation)}
     return {**models, **{name: g for name, g in baselines.items() if g.is_stable()}}
 
 
