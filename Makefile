@@ -4,7 +4,7 @@
 #   make test    venv + pytest, the fast tier (all but the tests marked slow)
 #   make test-all  venv + pytest, every test (what CI runs)
 #   make bench   venv + every bench/*.py
-#   make data    render the synthetic videos into data/synth/{no,expressions,dialog}[-take2]
+#   make data    render the synthetic videos into data/synth/{no,expressions,dialog,stress}[-take2]
 #   make expected  record tests/expected/table1.json (the table CI checks, in standard errors)
 #   make readme  the README's headline table and docs/headline.png, from the built book's results
 #   make clean   remove _build/        make distclean   also remove data/ and .venv/
@@ -23,7 +23,7 @@ SEED      ?= 1
 SEED2     ?= 2
 SIZE      ?= 320x240
 FRAMES    ?=
-SCENARIOS := no expressions dialog
+SCENARIOS := no expressions dialog stress
 DATA_DIR  := data/synth
 PYTEST_ARGS ?=
 TEST_WORKERS ?= $(shell nproc 2>/dev/null || echo 2)

@@ -13,6 +13,7 @@ chapters:
       - file: book/video_no
       - file: book/video_expressions
       - file: book/video_dialog
+      - file: book/video_stress
   - file: book/real_footage
     sections:
       - file: book/video_cap12_edit

@@ -77,7 +77,7 @@ SKIP_NAMES = {"build.py", "check_html.py", "parallel.py", "__pycache__", ".ipynb
 #: ``book/video_<scenario>.ipynb``; a reader reruns the same template on their own video.
 #: The per-video page, shipped with the package for `replicate report`.
 TEMPLATE = ROOT / "src" / "replicate" / "templates" / "behaviour_video.ipynb"
-VIDEOS = (("no", "V1"), ("expressions", "V2"), ("dialog", "V3"))
+VIDEOS = (("no", "V1"), ("expressions", "V2"), ("dialog", "V3"), ("stress", "S"))
 #: The real talking-face clips (``../shared/data/real``, MIT licence), annotated by dlib and run
 #: through the same template as real-footage rows of Table 1; ``--real-dir ""`` leaves them out.
 REAL_DIR = ROOT.parent / "shared" / "data" / "real"

@@ -8,6 +8,11 @@ for every instance, so no two smiles are alike. Three scenarios match the paper'
   neutral (structured);
 - ``dialog``: a semi-Markov chain over talking, listening, nods, smiles, brow raises, shakes and
   sad looks, with blinks and glances laid over it (loosely structured).
+- ``stress``: the dialog's kind of chain, hard in the ways real footage is: calm for its first
+  :data:`STRESS_CALM` (listening, slow small talk, nods), animated after (fast wide talk, shakes,
+  brow raises), with a surprise and an anger that happen once each, and annotations that carry
+  tracking-like noise (:data:`ANNOTATION_NOISE`). Not one of the paper's videos: Table 1's
+  stress row.
 
 Every scenario also has blinks and a slow idle drift of the head.
 """
@@ -21,7 +26,12 @@ from .face import CONTROLS, POSE_COLUMNS
 __all__ = ["SCENARIOS", "make_timeline", "controls_from_timeline"]
 
 #: Default length in frames of each scenario (the paper's V1, V2, V3 at 25 fps).
-SCENARIOS = {"no": 317, "expressions": 1069, "dialog": 20000}
+SCENARIOS = {"no": 317, "expressions": 1069, "dialog": 20000, "stress": 3000}
+#: Standard deviation (pixels) of the noise added to a scenario's annotated landmarks, as an
+#: automatic landmarker's marks carry (dlib's moved by about a pixel on the real clips).
+ANNOTATION_NOISE = {"stress": 1.0}
+#: The share of the stress scenario that is calm.
+STRESS_CALM = 0.45
 
 _C = {name: i for i, name in enumerate(CONTROLS)}
 _P = {name: i for i, name in enumerate(POSE_COLUMNS)}
@@ -73,13 +83,13 @@ def _nod(rng, start, fps, length) -> dict:
                             onset=_seconds(rng, .08, .15, fps), offset=_seconds(rng, .15, .3, fps)))
 
 
-def _talk(rng, start, fps, length) -> dict:
-    rate = rng.uniform(3.5, 5.5)
+def _talk(rng, start, fps, length, rate=(3.5, 5.5), jaw=(.12, .5)) -> dict:
+    rate = rng.uniform(*rate)
     syllables, t = [], 0
     while t < length:
         n = max(2, int(round(fps / rate * rng.uniform(.7, 1.3))))
         viseme = _VISEMES[rng.choice(4, p=[.4, .2, .25, .15])]
-        syllables.append([t, n, round(rng.uniform(.12, .5), 3), viseme, round(rng.uniform(.5, 1.0), 3)])
+        syllables.append([t, n, round(rng.uniform(*jaw), 3), viseme, round(rng.uniform(.5, 1.0), 3)])
         t += n
     return dict(action="talk", start=start, end=start + length,
                 params=dict(rate_hz=round(rate, 3), syllables=syllables))
@@ -106,12 +116,55 @@ def _overlays(rng, n_frames, fps, glances: bool) -> list[dict]:
     return out
 
 
+# stress: the calm and the animated part's durations (s), talk and transitions
+_CALM_DURATION = {"listen": (2.0, 5.0), "talk": (1.5, 4.0), "nod": (0.8, 1.6)}
+_CALM_NEXT = {"listen": {"talk": .7, "nod": .2, "listen": .1}, "talk": {"listen": .4, "nod": .2, "talk": .4},
+              "nod": {"listen": .5, "talk": .5}}
+_BUSY_DURATION = {"talk": (1.0, 3.0), "listen": (0.4, 1.0), "nod": (0.6, 1.2), "shake_no": (0.6, 1.4),
+                  "brow_raise": (0.8, 1.5)}
+_BUSY_NEXT = {"talk": {"shake_no": .1, "nod": .2, "brow_raise": .2, "talk": .3, "listen": .2},
+              "listen": {"talk": .7, "shake_no": .1, "nod": .2},
+              "nod": {"talk": .8, "shake_no": .2}, "shake_no": {"talk": .8, "nod": .2},
+              "brow_raise": {"talk": .9, "shake_no": .1}}
+
+
+def _stress(rng, t: int, n_frames: int, fps: float) -> list[dict]:
+    """The stress scenario's actions from frame ``t``: calm, then animated, with a surprise in the
+    calm part and an anger in the animated one, each the only one of its kind."""
+    calm_end = int(STRESS_CALM * n_frames)
+    once = {"surprise": int(rng.integers(calm_end // 4, 3 * calm_end // 4)),
+            "anger": int(rng.integers(calm_end + (n_frames - calm_end) // 4, calm_end + 3 * (n_frames - calm_end) // 4))}
+    acts, state = [], "listen"
+    while t < n_frames:
+        due = [k for k, at in once.items() if t >= at]
+        if due:
+            acts.append(_expression(rng, due[0], t, fps, (.8, 1.0), (.8, 1.4)))
+            del once[due[0]]
+        else:
+            calm = t < calm_end
+            length = _seconds(rng, *(_CALM_DURATION if calm else _BUSY_DURATION)[state], fps)
+            if state == "talk":
+                acts.append(_talk(rng, t, fps, length, *(((3.0, 4.0), (.06, .2)) if calm else ((4.5, 5.5), (.2, .45)))))
+            elif state == "listen":
+                acts.append(dict(action="listen", start=t, end=t + length, params={}))
+            elif state == "nod":
+                acts.append(_nod(rng, t, fps, length))
+            elif state == "shake_no":
+                acts.append(_shake(rng, t, fps))
+            else:
+                acts.append(_expression(rng, state, t, fps, (.6, 1.0), (.2, .6)))
+            nxt = (_CALM_NEXT if max(a["end"] for a in acts) < calm_end else _BUSY_NEXT).get(state, {"talk": 1.0})
+            state = str(rng.choice(list(nxt), p=list(nxt.values())))
+        t = max(a["end"] for a in acts)
+    return acts
+
+
 def make_timeline(scenario: str, n_frames: int, fps: float, rng: np.random.Generator) -> list[dict]:
     """Draw the action timeline of a scenario.
 
     Parameters
     ----------
-    scenario : {"no", "expressions", "dialog"}
+    scenario : {"no", "expressions", "dialog", "stress"}
     n_frames : int
         Length of the sequence.
     fps : float
@@ -141,6 +194,8 @@ def make_timeline(scenario: str, n_frames: int, fps: float, rng: np.random.Gener
                 cycle = list(rng.permutation(["smile", "surprise", "sad", "anger"]))
             acts.append(_expression(rng, cycle.pop(), t, fps))
             t = acts[-1]["end"] + _seconds(rng, .4, 1.0, fps)
+    elif scenario == "stress":
+        acts += _stress(rng, t, n_frames, fps)
     else:
         state = "listen"
         while t < n_frames:
@@ -162,7 +217,7 @@ def make_timeline(scenario: str, n_frames: int, fps: float, rng: np.random.Gener
             t = max(a["end"] for a in acts)
             nxt = _DIALOG_NEXT[state]
             state = rng.choice(list(nxt), p=list(nxt.values()))
-    acts += _overlays(rng, n_frames, fps, glances=scenario == "dialog")
+    acts += _overlays(rng, n_frames, fps, glances=scenario in ("dialog", "stress"))
     acts = [dict(a, end=min(a["end"], n_frames)) for a in acts if a["start"] < n_frames]
     return sorted(acts, key=lambda a: (a["start"], a["action"]))
 

@@ -33,7 +33,7 @@ from replicate.processes import start_method
 from replicate.video import VideoWriter, concat_videos
 
 from . import __version__
-from .behaviour import SCENARIOS, controls_from_timeline, make_timeline
+from .behaviour import ANNOTATION_NOISE, SCENARIOS, controls_from_timeline, make_timeline
 from .face import CONTROLS, POSE_COLUMNS
 from .render import Renderer
 
@@ -162,13 +162,13 @@ def render_sequence(scenario: str, out, seed: int = 1, n_frames: int | None = No
 
     Parameters
     ----------
-    scenario : {"no", "expressions", "dialog"}
+    scenario : {"no", "expressions", "dialog", "stress"}
     out : str or Path
         Output folder.
     seed : int
         Same seed, same video; another seed, another take of the same behaviour.
     n_frames : int, optional
-        Length; defaults to the scenario's paper length (317, 1069, 20000).
+        Length; defaults to the scenario's length (the paper's 317, 1069, 20000; 3000 for stress).
     size : (int, int)
         Frame ``(width, height)``.
     fps : float
@@ -214,8 +214,10 @@ def render_sequence(scenario: str, out, seed: int = 1, n_frames: int | None = No
         np.save(tmp / "controls.npy", controls)
         (tmp / "annotations").mkdir()
         annotated = annotated_frames(n_frames)
-        for i in annotated:
-            write_pts(tmp / "annotations" / f"{i:06d}.pts", landmarks[i])
+        # the marks of an automatic landmarker, where the scenario asks for them; landmarks.npy stays true
+        noise = ANNOTATION_NOISE.get(scenario, 0.0) * np.random.default_rng([seed, 3]).standard_normal((len(annotated), 68, 2))
+        for i, moved in zip(annotated, noise):
+            write_pts(tmp / "annotations" / f"{i:06d}.pts", landmarks[i] + moved)
         write_text_atomic(tmp / "actions.json", json.dumps(actions, indent=1))
         meta.update(pose_columns=list(POSE_COLUMNS), control_columns=list(CONTROLS),
                     annotated_frames=[int(i) for i in annotated],

@@ -1,7 +1,8 @@
 """The reduced Table 1 run shared by tests/test_table1.py and `make expected`, and its recorded table.
 
-The book runs the paper's sizes (317, 1069 and 20000 frames); the test runs V1 and V2 at full
-length and the dialog at 3000 frames, so that CI stays within minutes.
+The book runs the paper's sizes (317, 1069 and 20000 frames) and the stress row's 3000; the test
+runs V1, V2 and the stress row at full length and the dialog at 3000 frames, so that CI stays
+within minutes.
 
 The recorded table (``tests/expected/table1.json``, one for every machine) holds, for every cell
 of every video (:func:`replicate.findings.cells`), the mean over seeds, its standard error and
@@ -44,7 +45,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 EXPECTED = ROOT / "tests" / "expected" / "table1.json"
-VIDEOS = (("no", "V1", None), ("expressions", "V2", None), ("dialog", "V3", 3000))
+VIDEOS = (("no", "V1", None), ("expressions", "V2", None), ("dialog", "V3", 3000), ("stress", "S", None))
 #: Ensemble members that rerun everything: name, environment. The first two are x86-64 only
 #: (elsewhere the variables change nothing, and the members repeat the reference run).
 _NO_AVX2_NUMPY = "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"

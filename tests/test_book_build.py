@@ -16,7 +16,7 @@ pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parent.parent
 REAL = ROOT.parent / "shared" / "data" / "real"
-SIZES = {"no": 317, "expressions": 400, "dialog": 600}
+SIZES = {"no": 317, "expressions": 400, "dialog": 600, "stress": 800}
 
 
 @needs_chromium          # it reads the browser check's report of the method page's equations
@@ -36,9 +36,10 @@ def test_book_builds_strictly(tmp_path):
     assert typeset and int(typeset.group(1)) == int(typeset.group(2)) > 10, r.stderr[-2000:]
     assert (tmp_path / "_build" / "html" / "_static" / "mathjax" / "tex-chtml.js").is_file()
     for page in ("method", "synthetic_faces", "appearance_model", "table1", "video_no", "video_expressions",
-                 "video_dialog", "real_footage", "video_cap12_edit", "video_cap13_edit2", "interpretations", "sweep"):
+                 "video_dialog", "video_stress", "real_footage", "video_cap12_edit", "video_cap13_edit2", "interpretations", "sweep"):
         assert (html / f"{page}.html").is_file(), page
     assert "V3: dialog" in (html / "video_dialog.html").read_text()
+    assert "S: stress" in (html / "video_stress.html").read_text()
     assert "frame/s]" not in (html / "video_no.html").read_text()          # no progress bars on the page
     # the real clips run through the same page, annotated by dlib, where ../shared has them
     real = (html / "video_cap13_edit2.html").read_text()

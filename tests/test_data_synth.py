@@ -368,3 +368,35 @@ def test_parse_size():
     assert parse_size("640x480") == (640, 480)
     with pytest.raises(ValueError):
         parse_size("0x0")
+
+
+# --- the stress scenario ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("seed", [1, 2])          # the book's two takes
+def test_stress_turns_animated_with_behaviours_that_happen_once(seed):
+    """Its last 40% moves with at least twice its first 40%'s acceleration power above 5 Hz
+    (the tracked trajectory, whose noise is the same throughout, shows less: the Table 1 page
+    gives it), and a surprise and an anger happen once each, in the calm and the animated part."""
+    from data_synth.behaviour import STRESS_CALM
+    from replicate.measures import acceleration_power
+
+    actions, c, _ = simulate("stress", seed=seed)
+    n = len(c)
+    assert acceleration_power(c[int(0.6 * n):], 25.0) > 2 * acceleration_power(c[:int(0.4 * n)], 25.0)
+    once = {k: [a["start"] for a in actions if a["action"] == k] for k in ("surprise", "anger")}
+    assert len(once["surprise"]) == len(once["anger"]) == 1
+    assert once["surprise"][0] < STRESS_CALM * n < once["anger"][0]
+
+
+def test_stress_annotations_carry_landmarker_noise(tmp_path):
+    """The stress scenario's annotated marks sit about a pixel from the true landmarks (RMS over
+    coordinates), the same every render; landmarks.npy stays true."""
+    from data_synth.behaviour import ANNOTATION_NOISE
+
+    for out in ("a", "b"):
+        render_sequence("stress", tmp_path / out, seed=3, n_frames=40, progress=False, workers=1)
+    frames, points = read_annotation_folder(tmp_path / "a" / "annotations")
+    true = np.load(tmp_path / "a" / "landmarks.npy")[frames]
+    rms = np.sqrt(np.mean((points - true) ** 2))
+    assert 0.8 * ANNOTATION_NOISE["stress"] < rms < 1.2 * ANNOTATION_NOISE["stress"]
+    np.testing.assert_array_equal(points, read_annotation_folder(tmp_path / "b" / "annotations")[1])
