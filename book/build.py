@@ -39,6 +39,7 @@ on a shared machine the CPU seconds are the work, the wall seconds include the w
      take's), which the sweep page tracks through the same cache, so it need not wait for them;
    - ``cache_dir``: the tracking cache, which the pages load their AAMs and trajectories from;
    - ``real_annotations``, ``real_every``: the real clips' marks for the appearance page;
+   - ``real_marks``: each real clip's folder of dlib marks on every frame, for the real-footage page;
    - anything given with ``-p NAME VALUE`` (the value is parsed as YAML, as papermill does).
 
    A failing notebook is reported with its cell and error, and the build stops before the HTML.
@@ -140,13 +141,14 @@ def annotate_real(video: str, folder: str, every: int | None = None) -> str:
 
 def real_clips(real_dir: Path | None, out: Path) -> dict:
     """The real clips present: ``{name: (video, folder of REAL_ANNOTATED frames' marks, folder of
-    every REAL_EVERY-th frame's marks)}`` (the folders are filled by the tracking stage)."""
+    every REAL_EVERY-th frame's marks, folder of every frame's marks)}`` (the folders are filled
+    by the tracking stage)."""
     found = {}
     for name, _ in REAL_VIDEOS:
         video = real_dir / f"{name}.mp4" if real_dir else None
         if video is not None and video.is_file():
             found[name] = (str(video), str(out / "real" / name / "annotations"),
-                           str(out / "real" / name / f"every{REAL_EVERY}"))
+                           str(out / "real" / name / f"every{REAL_EVERY}"), str(out / "real" / name / "every1"))
     return found
 
 
@@ -163,7 +165,7 @@ def real_runs(src: Path, real_dir: Path | None, clips: dict, book_params: dict) 
                 f"({'no --real-dir given' if video is None else video}), so this build has no real-footage row "
                 "for it. The clips live in `../shared/data/real/` beside a checkout.\n")
             continue
-        video, ann, _ = clips[name]
+        video, ann, *_ = clips[name]
         runs.append((page, dict(book_params, video=video, annotations=ann, name=name, label=label,
                                 reference_video="", reference_annotations="")))
     return runs
@@ -206,9 +208,10 @@ def tracking_jobs(data_dir: Path, clips: dict, cache_dir: Path) -> list[Job]:
         takes = [(scenario, v, a)] + ([(take2.name, str(take2 / "video.mp4"), str(take2 / "annotations"))]
                                       if take2.is_dir() else [])
         videos.append((scenario, v, a, takes, []))
-    for name, (v, a, every) in clips.items():
+    for name, (v, a, every, each) in clips.items():
         marks = [Job(f"annotate {name}", annotate_real, (v, a)),
-                 Job(f"annotate {name} every {REAL_EVERY}th frame", annotate_real, (v, every, REAL_EVERY))]
+                 Job(f"annotate {name} every {REAL_EVERY}th frame", annotate_real, (v, every, REAL_EVERY)),
+                 Job(f"annotate {name} every frame", annotate_real, (v, each, 1))]
         videos.append((name, v, a, [(name, v, a)], marks))
     jobs = []
     for name, v, a, takes, marks in sorted(videos, key=lambda x: -Path(x[1]).stat().st_size):
@@ -463,7 +466,8 @@ def main(argv=None) -> int:
             real_dir = Path(args.real_dir).resolve() if args.real_dir else None
             clips = real_clips(real_dir, out)
             book_params.update(cache_dir=str(out / "cache"), real_every=REAL_BUILD_EVERY,
-                               real_annotations={name: [v, every] for name, (v, _, every) in clips.items()})
+                               real_annotations={name: [v, every] for name, (v, _, every, _) in clips.items()},
+                               real_marks={name: each for name, (*_, each) in clips.items()})
             with stage("stage"):
                 notebooks = stage_sources(src)
                 check_toc(notebooks)

@@ -95,6 +95,17 @@ def _talk(rng, start, fps, length, rate=(3.5, 5.5), jaw=(.12, .5)) -> dict:
                 params=dict(rate_hz=round(rate, 3), syllables=syllables))
 
 
+#: The chains' states that are a listening pause or a movement of the head (:func:`_head_action`).
+_HEAD_ACTIONS = ("listen", "nod", "shake_no")
+
+
+def _head_action(rng, state: str, t: int, fps: float, length: int) -> dict:
+    """A listening pause of ``length`` frames, a nod of ``length`` frames, or a head shake (its own length)."""
+    if state == "listen":
+        return dict(action="listen", start=t, end=t + length, params={})
+    return _nod(rng, t, fps, length) if state == "nod" else _shake(rng, t, fps)
+
+
 def _overlays(rng, n_frames, fps, glances: bool) -> list[dict]:
     """Blinks (about every 3.5 s) and, optionally, glances (about every 8 s)."""
     out = []
@@ -145,12 +156,8 @@ def _stress(rng, t: int, n_frames: int, fps: float) -> list[dict]:
             length = _seconds(rng, *(_CALM_DURATION if calm else _BUSY_DURATION)[state], fps)
             if state == "talk":
                 acts.append(_talk(rng, t, fps, length, *(((3.0, 4.0), (.06, .2)) if calm else ((4.5, 5.5), (.2, .45)))))
-            elif state == "listen":
-                acts.append(dict(action="listen", start=t, end=t + length, params={}))
-            elif state == "nod":
-                acts.append(_nod(rng, t, fps, length))
-            elif state == "shake_no":
-                acts.append(_shake(rng, t, fps))
+            elif state in _HEAD_ACTIONS:
+                acts.append(_head_action(rng, state, t, fps, length))
             else:
                 acts.append(_expression(rng, state, t, fps, (.6, 1.0), (.2, .6)))
             nxt = (_CALM_NEXT if max(a["end"] for a in acts) < calm_end else _BUSY_NEXT).get(state, {"talk": 1.0})
@@ -204,12 +211,8 @@ def make_timeline(scenario: str, n_frames: int, fps: float, rng: np.random.Gener
                 acts.append(_talk(rng, t, fps, length))
                 if rng.random() < .2:   # a smile while talking
                     acts.append(_expression(rng, "smile", t + length // 4, fps, (.3, .6), (.3, .8)))
-            elif state == "listen":
-                acts.append(dict(action="listen", start=t, end=t + length, params={}))
-            elif state == "nod":
-                acts.append(_nod(rng, t, fps, length))
-            elif state == "shake_no":
-                acts.append(_shake(rng, t, fps))
+            elif state in _HEAD_ACTIONS:
+                acts.append(_head_action(rng, state, t, fps, length))
             elif state == "brow_raise":
                 acts.append(_expression(rng, "brow_raise", t, fps, (.5, .9), (.2, .8)))
             else:

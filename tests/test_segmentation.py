@@ -128,3 +128,28 @@ def test_bad_input():
         segment(np.ones((50, 2)))                           # one mode, one visit, one node
     with pytest.raises(ValueError, match="basin"):
         find_nodes(Y, CENTRES, np.ones(3), basin=np.zeros(3, int))
+
+
+def test_a_default_that_finds_one_node_is_lowered(monkeypatch):
+    """Where the default n finds fewer than 2 nodes, segment lowers it by NEIGHBOURS_STEP at a time
+    until it finds 2, and records the n it used; a given n is refused instead."""
+    import replicate.behaviour.segmentation as seg_module
+
+    tried, real = [], seg_module.find_nodes
+
+    def first_two_tries_find_one(Y, modes, radii, **kwargs):
+        tried.append(len(modes))
+        nodes, node_modes = real(Y, modes, radii, **kwargs)
+        return (nodes[:1], node_modes[:1]) if len(tried) <= 2 else (nodes, node_modes)
+
+    monkeypatch.setattr(seg_module, "find_nodes", first_two_tries_find_one)
+    Y = loops(3)
+    seg = segment(Y)
+    n0 = seg_module.default_n_neighbours(len(Y))
+    assert len(tried) == 3
+    assert seg.n_neighbours == int(seg_module.NEIGHBOURS_STEP * int(seg_module.NEIGHBOURS_STEP * n0))
+    assert seg.every == seg_module.default_every(seg.n_neighbours) and len(seg.nodes) >= 2
+    tried.clear()
+    with pytest.raises(ValueError, match="1 node"):
+        segment(Y, n0)
+    assert len(tried) == 1

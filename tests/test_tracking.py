@@ -20,7 +20,7 @@ FRAMES = 36                 # 12 annotated frames: enough to validate the capaci
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
     root = tmp_path_factory.mktemp("cache_data")
-    for scenario in ("no", "expressions", "dialog"):
+    for scenario in ("no", "expressions", "dialog", "stress"):
         render_sequence(scenario, root / scenario, seed=1, n_frames=FRAMES, progress=False)
     render_sequence("no", root / "no-take2", seed=2, n_frames=FRAMES, progress=False)
     return root
@@ -102,10 +102,10 @@ def test_book_tracking_stage_reuses_the_cache(data, tmp_path):
     cache = tmp_path / "cache"
     jobs = build.tracking_jobs(data, {}, cache)
     assert {j.name for j in jobs if j.name.startswith("track")} == {
-        "track dialog", "track expressions", "track no", "track no-take2"}
+        "track dialog", "track expressions", "track no", "track no-take2", "track stress"}
     run_jobs(jobs, 2)
     entries = {p: p.stat().st_ino for p in cache.glob("*.npz")}
-    assert len(entries) == 7                            # 3 models, 4 trajectories
+    assert len(entries) == 9                            # 4 models, 5 trajectories
     run_jobs(build.tracking_jobs(data, {}, cache), 2)
     # nothing recomputed: the same files, none rewritten (an atomic write makes a new inode)
     assert {p: p.stat().st_ino for p in cache.glob("*.npz")} == entries

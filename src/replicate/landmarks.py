@@ -24,7 +24,7 @@ import numpy as np
 from .io import write_text_atomic
 from .errors import InputError
 
-__all__ = ["read_pts", "write_pts", "annotation_files", "read_annotation_folder",
+__all__ = ["read_pts", "write_pts", "annotation_files", "read_annotation_folder", "shape_trajectory",
            "IBUG68_MIRROR", "IBUG68_GROUPS", "inter_ocular"]
 
 #: Index ranges of the facial parts in the iBUG 68-point layout (0-based, end exclusive).
@@ -214,3 +214,50 @@ def read_annotation_folder(folder: str | os.PathLike, index_base: int = 0) -> tu
             raise InputError(f"{f}: {len(s)} points, but {indexed[frames[0]]} has {first}; "
                              "every annotation must use the same point layout")
     return frames, np.stack(shapes)
+
+
+def shape_trajectory(frames, points, n_frames: int | None = None, variance: float = 0.98) -> tuple[np.ndarray, int]:
+    """A trajectory of landmarks alone: every frame's shape, aligned by similarities and projected
+    on the modes of its principal components (the shape half of an appearance model).
+
+    A second trajectory of a clip that needs no appearance model and no tracker: what an
+    automatic landmarker marks on every frame, with its own noise.
+
+    Parameters
+    ----------
+    frames : (n_marked,) int ndarray
+        The marked frames, ascending (:func:`read_annotation_folder`).
+    points : (n_marked, n_points, 2) ndarray
+        Their landmarks.
+    n_frames : int, optional
+        The clip's length (default: one past the last marked frame). Frames without marks (where
+        the landmarker found no face) take the aligned shapes linearly interpolated between
+        their marked neighbours, or the nearest marked one's at the ends.
+    variance : float
+        Share of the aligned shapes' variance the modes keep, in (0, 1].
+
+    Returns
+    -------
+    Y : (n_frames, n_modes) ndarray
+    filled : int
+        Frames without marks, whose shapes were interpolated.
+    """
+    from .pca import PCA
+    from .procrustes import generalised_procrustes
+
+    frames, points = np.asarray(frames), np.asarray(points, float)
+    if points.ndim != 3 or points.shape[2] != 2 or len(points) != len(frames) or len(frames) < 3:
+        raise InputError(f"points must be (n_marked, n_points, 2) with one shape per frame of at least 3 marked "
+                         f"frames; got {points.shape} for {len(frames)} frames")
+    if (np.diff(frames) <= 0).any() or frames[0] < 0 or not np.isfinite(points).all():
+        raise InputError("frames must be ascending, non-negative and distinct, and the points finite")
+    n = int(frames[-1]) + 1 if n_frames is None else int(n_frames)
+    if n <= frames[-1]:
+        raise InputError(f"n_frames={n} does not reach the last marked frame {frames[-1]}")
+    if not 0 < variance <= 1:
+        raise InputError(f"variance={variance} must lie in (0, 1]")
+    _, aligned = generalised_procrustes(points)
+    flat = aligned.reshape(len(frames), -1)
+    t = np.arange(n)
+    every = np.stack([np.interp(t, frames, flat[:, k]) for k in range(flat.shape[1])], axis=1)
+    return PCA(variance).fit(flat).transform(every), n - len(frames)

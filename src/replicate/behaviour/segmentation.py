@@ -301,9 +301,14 @@ class Segmentation:
         return np.column_stack([self.nodes[:-1], self.nodes[1:]])
 
 
+#: The smallest default ``n`` (:func:`default_n_neighbours`), and the factor :func:`segment` lowers
+#: the default by where it finds fewer than 2 nodes.
+MIN_NEIGHBOURS, NEIGHBOURS_STEP = 10, 0.8
+
+
 def default_n_neighbours(n_frames: int) -> int:
     """``max(10, round(sqrt(n_frames)))``, capped at ``n_frames``; see :func:`segment`."""
-    return int(min(n_frames, max(10, round(np.sqrt(n_frames)))))
+    return int(min(n_frames, max(MIN_NEIGHBOURS, round(np.sqrt(n_frames)))))
 
 
 def default_every(n_neighbours: int) -> int:
@@ -332,6 +337,11 @@ def segment(Y, n_neighbours: int | None = None, every: int | None = None, *,
         18, 33 and 141 for the paper's 317, 1069 and 20000 frames. Larger ``n`` gives fewer
         modes and longer pieces. It does not depend on the number of parameters ``d``: the
         points lie along a curve whose passes, not the ambient dimension, set the local density.
+        Where the default finds fewer than 2 nodes (a trajectory that stays in one dense region,
+        such as a long calm stretch, and spreads thinly elsewhere: the stress video tracked with
+        other arithmetic), it is lowered by :data:`NEIGHBOURS_STEP` at a time, down to
+        :data:`MIN_NEIGHBOURS`, until it finds 2; the :class:`Segmentation` records the ``n``
+        used. A given ``n_neighbours`` is used as it is.
     every : int, optional
         ``m``. Default ``max(1, floor(sqrt(n)))``: a start lies in every stretch of ``m``
         frames, far fewer than the ``n`` frames around a mode, so no mode is missed
@@ -358,9 +368,13 @@ def segment(Y, n_neighbours: int | None = None, every: int | None = None, *,
     """
     Y = as_trajectory(Y, min_frames=max(int(min_gap), 1) + 1)
     n = default_n_neighbours(len(Y)) if n_neighbours is None else int(n_neighbours)
-    m = default_every(n) if every is None else int(every)
-    modes, radii, basin = _modes_and_basins(Y, n, m, _TOL, _MAX_ITER, _MERGE_FRACTION)
-    nodes, node_modes = find_nodes(Y, modes, radii, basin=basin, min_run=min_run, min_gap=min_gap)
+    while True:
+        m = default_every(n) if every is None else int(every)
+        modes, radii, basin = _modes_and_basins(Y, n, m, _TOL, _MAX_ITER, _MERGE_FRACTION)
+        nodes, node_modes = find_nodes(Y, modes, radii, basin=basin, min_run=min_run, min_gap=min_gap)
+        if len(nodes) >= 2 or n_neighbours is not None or n <= MIN_NEIGHBOURS:
+            break
+        n = max(MIN_NEIGHBOURS, int(NEIGHBOURS_STEP * n))
     if len(nodes) < 2:
         raise InputError(f"segmentation found {len(nodes)} node(s) in {len(Y)} frames with "
                          f"n_neighbours={n}; at least 2 are needed: lower n_neighbours (more, "
