@@ -76,3 +76,53 @@ def test_mirror_is_an_involution_and_inter_ocular():
     pts = np.zeros((2, 68, 2))
     pts[:, 45, 0] = [3, 4]
     np.testing.assert_allclose(inter_ocular(pts), [3, 4])
+
+
+def _posed_shapes(n=200, seed=0):
+    """Shapes that move along two known modes, each frame under its own similarity."""
+    rng = np.random.default_rng(seed)
+    mean = rng.standard_normal((20, 2))
+    modes = rng.standard_normal((2, 20, 2)) * 0.1
+    coeffs = np.c_[np.sin(np.arange(n) / 7), 0.5 * np.cos(np.arange(n) / 3)]
+    shapes = mean + np.einsum("nk,kpd->npd", coeffs, modes)
+    angle, scale, shift = rng.uniform(-0.3, 0.3, n), rng.uniform(50, 80, n), rng.uniform(100, 200, (n, 2))
+    R = np.stack([np.c_[np.cos(angle), -np.sin(angle)], np.c_[np.sin(angle), np.cos(angle)]], axis=1)
+    return np.einsum("npd,ned->npe", shapes, R) * scale[:, None, None] + shift[:, None, :], coeffs
+
+
+def test_shape_trajectory_recovers_the_modes_whatever_the_pose():
+    """Two modes of motion under per-frame similarities: the trajectory keeps two modes that span
+    the known coefficients (a linear map recovers them up to the alignment's second-order terms),
+    the pose taken out."""
+    from replicate.landmarks import shape_trajectory
+
+    points, coeffs = _posed_shapes()
+    Y, filled = shape_trajectory(np.arange(len(points)), points)
+    assert Y.shape == (len(points), 2) and filled == 0
+    fit, *_ = np.linalg.lstsq(np.c_[Y, np.ones(len(Y))], coeffs, rcond=None)
+    residual = coeffs - np.c_[Y, np.ones(len(Y))] @ fit
+    assert (residual.var(axis=0) < 1e-3 * coeffs.var(axis=0)).all()
+
+
+def test_shape_trajectory_fills_unmarked_frames_between_their_neighbours():
+    from replicate.landmarks import shape_trajectory
+
+    points, _ = _posed_shapes()
+    keep = np.setdiff1d(np.arange(len(points)), [50, 51, 120])
+    full, _ = shape_trajectory(np.arange(len(points)), points)
+    Y, filled = shape_trajectory(keep, points[keep], n_frames=len(points) + 2)
+    assert Y.shape == (len(points) + 2, 2) and filled == 5
+    np.testing.assert_allclose(Y[-1], Y[-3])                          # the end holds the last marked shape
+    np.testing.assert_allclose(Y[50], Y[49] + (Y[52] - Y[49]) / 3, atol=1e-9)   # linear in time
+    assert np.abs(np.corrcoef(Y[keep, 0], full[keep, 0])[0, 1]) > 0.999
+
+
+def test_shape_trajectory_refuses_bad_input():
+    from replicate.errors import InputError
+    from replicate.landmarks import shape_trajectory
+
+    points, _ = _posed_shapes(10)
+    for frames, pts, kw in ((np.arange(10)[::-1], points, {}), (np.arange(10), points[:, :, :1], {}),
+                            (np.arange(10), points, {"n_frames": 5}), (np.arange(10), points, {"variance": 0})):
+        with pytest.raises(InputError):
+            shape_trajectory(frames, pts, **kw)
