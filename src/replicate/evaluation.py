@@ -32,7 +32,7 @@ from .errors import InputError
 from .generators import MODELS, fit_models, generate
 from .results import Evaluation
 
-__all__ = ["evaluate", "fit", "run_seed", "assemble", "score_ours", "folds", "N_FOLDS", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
+__all__ = ["evaluate", "fit", "run_seed", "assemble", "score_ours", "folds", "N_FOLDS", "leave_one_out", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
            "OVERLAPS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES", "SEED_RANGE"]
 
 #: Share of the frames the models are trained on, for held-out scores without a second take.
@@ -451,6 +451,60 @@ def folds(Y: np.ndarray, fps: float, *, n_folds: int = N_FOLDS, n_seeds: int = 3
                           "folds": len(v)} for kind, v in r.items() if v} for m, r in rows.items()}
     return {"folds": out, "summary": {m: r for m, r in summary.items() if r},
             "n_folds": int(n_folds), "n_seeds": int(n_seeds), "seed": int(seed)}
+
+
+def leave_one_out(videos: dict, setting: str, values: dict, *, n_seeds: int = 3, seed: int = 0) -> dict:
+    """Choose a setting on all videos but one and check the choice on the one left out, each in turn.
+
+    A default chosen because it does best on the book's videos may only fit them. Here every
+    candidate value is scored on every video (held out: :func:`score_ours`, the mean of its
+    position and speed overlaps), the value with the best mean over the *other* videos is
+    chosen for each video, and its score there is set beside the default's and the best value's.
+
+    Parameters
+    ----------
+    videos : dict
+        ``{name: (Y, fps, reference)}``: the training trajectory, its frame rate and its
+        held-out data.
+    setting : str
+        A keyword of :class:`replicate.behaviour.BehaviourModel`.
+    values : dict
+        ``{title: value}``: the candidates, the default among them (value None: chosen from the data).
+    n_seeds, seed :
+        As in :func:`score_ours`.
+
+    Returns
+    -------
+    dict
+        ``scores``: ``{title: {video: held-out score}}`` (None where the value cannot be fitted);
+        ``left_out``: per video, ``{"chosen": title, "chosen_score", "default_score", "best":
+        title, "best_score"}``, the default being the value None.
+    """
+    if len(videos) < 2:
+        raise InputError(f"{len(videos)} video(s): leaving one out needs at least 2")
+    defaults = [t for t, v in values.items() if v is None]
+    if len(defaults) != 1:
+        raise InputError(f"values must hold exactly one default (value None), got {len(defaults)}")
+    scores = {}
+    for title, value in values.items():
+        scores[title] = {}
+        for name, (Y, fps, reference) in videos.items():
+            try:
+                s = score_ours(Y, fps, reference, n_seeds=n_seeds, seed=seed,
+                               **({} if value is None else {setting: value}))
+            except ValueError:                  # the value cannot be fitted to this video
+                scores[title][name] = None
+                continue
+            scores[title][name] = float(np.mean([s["heldout"][kind] for kind in OVERLAPS]))
+    left_out = {}
+    for name in videos:
+        others = {t: [v for n, v in row.items() if n != name] for t, row in scores.items()}
+        usable = [t for t, v in others.items() if None not in v and scores[t][name] is not None]
+        chosen = max(usable, key=lambda t: np.mean(others[t]))
+        best = max(usable, key=lambda t: scores[t][name])
+        left_out[name] = {"chosen": chosen, "chosen_score": scores[chosen][name],
+                          "default_score": scores[defaults[0]][name], "best": best, "best_score": scores[best][name]}
+    return {"scores": scores, "left_out": left_out}
 
 
 def score_ours(Y: np.ndarray, fps: float, reference: np.ndarray, *, n_seeds: int = 3, seed: int = 0,

@@ -1,11 +1,13 @@
-"""Held-out scores over contiguous folds (replicate.evaluation.folds)."""
+"""The protocols against tuning to the book's videos: contiguous folds (replicate.evaluation.folds)
+and a setting chosen on all videos but one (replicate.evaluation.leave_one_out)."""
 
 import numpy as np
 import pytest
 
 from replicate.ar import fit_ar2
 from replicate.errors import InputError
-from replicate.evaluation import folds
+from replicate import evaluation
+from replicate.evaluation import folds, leave_one_out
 from replicate.generators import fit_models
 from test_behaviour_model import FPS, N_NEIGHBOURS, behaviour_source
 
@@ -73,3 +75,41 @@ def test_bad_fold_counts_are_refused(source):
     for n in (1, 2.5):
         with pytest.raises(InputError, match="n_folds"):
             folds(source, FPS, n_folds=n)
+
+
+def test_leave_one_out_chooses_on_the_other_videos(monkeypatch):
+    """The value chosen for a video is the best on average over the others, whatever it scores
+    on the video itself; a value that cannot be fitted to a video is never chosen."""
+    table = {("A", None): 0.5, ("B", None): 0.6, ("C", None): 0.7,
+             ("A", 1): 0.9, ("B", 1): 0.1, ("C", 1): 0.1,
+             ("A", 2): 0.4, ("B", 2): 0.8, ("C", 2): 0.8,
+             ("A", 3): 0.99, ("B", 3): 0.99, ("C", 3): None}
+
+    def fake(Y, fps, reference, *, n_seeds, seed, **setting):
+        score = table[Y, setting.get("k")]
+        if score is None:
+            raise ValueError("cannot be fitted")
+        return {"heldout": {"position": score, "speed": score}}
+
+    monkeypatch.setattr(evaluation, "score_ours", fake)
+    videos = {name: (name, 25.0, None) for name in "ABC"}
+    r = leave_one_out(videos, "k", {"default": None, "one": 1, "two": 2, "three": 3})
+    assert r["scores"]["three"]["C"] is None
+    assert r["left_out"]["A"] == {"chosen": "two", "chosen_score": 0.4, "default_score": 0.5,
+                                  "best": "one", "best_score": 0.9}
+    assert r["left_out"]["B"]["chosen"] == "two" and r["left_out"]["C"]["chosen"] == "two"
+
+
+def test_leave_one_out_on_real_fits(source):
+    """On two trajectories, every score is an overlap and each choice is one of the candidates."""
+    videos = {"first": (source[:900], FPS, source[900:1350]), "second": (source[900:], FPS, source[:450])}
+    r = leave_one_out(videos, "n_groups", {"from the data": None, "K = 3": 3}, n_seeds=1)
+    assert all(0 <= v <= 1 for row in r["scores"].values() for v in row.values())
+    assert {row["chosen"] for row in r["left_out"].values()} <= {"from the data", "K = 3"}
+
+
+def test_leave_one_out_refuses_what_it_cannot_do(source):
+    with pytest.raises(InputError, match="at least 2"):
+        leave_one_out({"only": (source, FPS, source)}, "n_groups", {"d": None})
+    with pytest.raises(InputError, match="exactly one default"):
+        leave_one_out({"a": (source, FPS, source), "b": (source, FPS, source)}, "n_groups", {"K": 3})
