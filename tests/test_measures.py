@@ -63,3 +63,21 @@ def test_piece_weighted_spread_when_the_long_piece_carries_the_excursion():
     assert piece_weighted_spread(Y, pieces) == pytest.approx([0.8])
     even = np.array([[0, 4], [4, 8], [8, 12], [12, 16]])
     assert piece_weighted_spread(np.r_[np.tile([1.0, -1.0], 8), 0.0][:, None], even) == pytest.approx([1.0])
+
+
+def test_group_spread_shares_by_hand():
+    """Two groups: the data spend half their frames in each; the generated frames stay in group 0
+    and so lose group 1's excursions, which its part of the moment shows."""
+    from replicate.measures import group_spread_shares
+
+    Y = np.r_[np.zeros(4), np.full(4, 2.0), [0.0]][:, None]           # mean 8/9; last frame in no piece
+    pieces, labels = np.array([[0, 4], [4, 8]]), np.array([0, 1])
+    generated, generated_labels = np.zeros((6, 1)), np.zeros(6, int)
+    r = group_spread_shares(Y, pieces, labels, generated, generated_labels)
+    centre = 8 / 9
+    scale = (4 * centre ** 2 + 4 * (2 - centre) ** 2) / 8
+    np.testing.assert_allclose(r["frames"]["data"], [0.5, 0.5])
+    np.testing.assert_allclose(r["frames"]["generated"], [1.0, 0.0])
+    np.testing.assert_allclose(r["moment"]["data"], [4 * centre ** 2 / 8 / scale, 4 * (2 - centre) ** 2 / 8 / scale])
+    assert r["moment"]["data"].sum() == pytest.approx(1.0)
+    np.testing.assert_allclose(r["moment"]["generated"], [centre ** 2 / scale, 0.0])

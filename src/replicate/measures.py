@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["junction_jumps", "high_frequency_ratio", "acceleration_power", "swing_rate", "memorisation", "dispersion",
-           "piece_weighted_spread", "spread", "dispersion_se"]
+           "piece_weighted_spread", "group_spread_shares", "spread", "dispersion_se"]
 
 
 def spread(Y: np.ndarray) -> float:
@@ -216,3 +216,51 @@ def piece_weighted_spread(Y: np.ndarray, pieces: np.ndarray, modes: int = 6) -> 
     cum = np.vstack([np.zeros(k), np.cumsum(dev2, axis=0)])
     sums, frames = cum[pieces[:, 1]] - cum[pieces[:, 0]], pieces[:, 1] - pieces[:, 0]
     return np.sqrt((sums / frames[:, None]).mean(axis=0) / (sums.sum(axis=0) / frames.sum()))
+
+
+def group_spread_shares(Y: np.ndarray, pieces: np.ndarray, labels: np.ndarray, generated: np.ndarray,
+                        generated_labels: np.ndarray, mode: int = 0) -> dict:
+    """Which groups carry a mode's spread, in the training trajectory and in generated ones.
+
+    A generated spread falls short where the groups that carry the large excursions get fewer
+    of the generated frames than of the data's, or move less within them. Each group's share of
+    the frames and its part of the mode's mean squared deviation from the training mean tell
+    which: the parts add up to the squared spread ratio (1 for the data's frames in pieces).
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+        The training trajectory.
+    pieces : (n_pieces, 2) int ndarray
+        Its pieces, inclusive (start, end) frames; a piece's frames are ``start .. end - 1``.
+    labels : (n_pieces,) int ndarray
+        The group of each piece.
+    generated : (n_generated, d) ndarray
+        Generated frames (several seeds concatenated, if wanted).
+    generated_labels : (n_generated,) int ndarray
+        The group of each generated frame (:meth:`BehaviourModel.sample`'s states).
+    mode : int
+        The column of ``Y`` measured.
+
+    Returns
+    -------
+    dict
+        ``frames`` and ``moment``: ``{"data": (n_groups,), "generated": (n_groups,)}`` ndarrays,
+        each group's share of the frames and its part of the mean squared deviation of column
+        ``mode`` from the training mean, over the training's mean squared deviation in its
+        pieces' frames.
+    """
+    Y, generated = np.asarray(Y, float), np.asarray(generated, float)
+    pieces, labels, generated_labels = (np.asarray(a, int) for a in (pieces, labels, generated_labels))
+    n_groups = int(max(labels.max(), generated_labels.max())) + 1
+    frame_labels = np.full(len(Y), -1)
+    for (a, b), g in zip(pieces, labels):
+        frame_labels[a:b] = g
+    inside = frame_labels >= 0
+    centre = Y[:, mode].mean()
+    dev2, gen2 = (Y[inside, mode] - centre) ** 2, (generated[:, mode] - centre) ** 2
+    scale = dev2.mean()
+    return {"frames": {"data": np.bincount(frame_labels[inside], minlength=n_groups) / inside.sum(),
+                       "generated": np.bincount(generated_labels, minlength=n_groups) / len(generated)},
+            "moment": {"data": np.bincount(frame_labels[inside], dev2, n_groups) / inside.sum() / scale,
+                       "generated": np.bincount(generated_labels, gen2, n_groups) / len(generated) / scale}}
