@@ -139,6 +139,23 @@ def annotate_real(video: str, folder: str, every: int | None = None) -> str:
     return folder
 
 
+def marks_subset(video: str, source: str, folder: str, every: int | None = None) -> str:
+    """The marks :func:`annotate_real` would write into ``folder`` (:data:`REAL_ANNOTATED` frames, or
+    every ``every``-th), copied from ``source``, dlib's marks on every frame, instead of running
+    dlib on those frames again: the same frames, the same points."""
+    from replicate.annotate import frames_to_annotate
+    from replicate.landmarks import annotation_files
+    from replicate.outputs import output_folder
+    from replicate.video import VideoReader
+
+    marked = annotation_files(source)
+    with output_folder(folder, "annotate") as tmp:
+        for i in frames_to_annotate(len(VideoReader(video)), REAL_ANNOTATED, every):
+            if i in marked:                     # a frame where dlib found no face stays unmarked
+                shutil.copyfile(marked[i], tmp / marked[i].name)
+    return folder
+
+
 def real_clips(real_dir: Path | None, out: Path) -> dict:
     """The real clips present: ``{name: (video, folder of REAL_ANNOTATED frames' marks, folder of
     every REAL_EVERY-th frame's marks, folder of every frame's marks)}`` (the folders are filled
@@ -198,8 +215,9 @@ def accuracy_job(video: str, annotations: str, cache_dir: str) -> None:
 
 def tracking_jobs(data_dir: Path, clips: dict, cache_dir: Path) -> list[Job]:
     """Every AAM and trajectory the pages use: per video, its model, then its tracking and its
-    second take's (at once); per real clip, dlib's marks first and the appearance page's
-    accuracy check. The videos are taken longest (largest) first."""
+    second take's (at once); per real clip, dlib's marks on every frame first (the model's
+    frames and the appearance page's are taken from them) and the appearance page's accuracy
+    check. The videos are taken longest (largest) first."""
     cache = str(cache_dir)
     videos = []                      # (name, video, annotations, [(take name, video, annotations)], jobs before)
     for scenario, _ in VIDEOS:
@@ -209,17 +227,20 @@ def tracking_jobs(data_dir: Path, clips: dict, cache_dir: Path) -> list[Job]:
                                       if take2.is_dir() else [])
         videos.append((scenario, v, a, takes, []))
     for name, (v, a, every, each) in clips.items():
-        marks = [Job(f"annotate {name}", annotate_real, (v, a)),
-                 Job(f"annotate {name} every {REAL_EVERY}th frame", annotate_real, (v, every, REAL_EVERY)),
-                 Job(f"annotate {name} every frame", annotate_real, (v, each, 1))]
+        # dlib runs once, on every frame; the sparser sets are taken from its marks
+        every_frame = Job(f"annotate {name} every frame", annotate_real, (v, each, 1))
+        marks = [every_frame, Job(f"annotate {name}", marks_subset, (v, each, a), (every_frame.name,)),
+                 Job(f"annotate {name} every {REAL_EVERY}th frame", marks_subset, (v, each, every, REAL_EVERY),
+                     (every_frame.name,))]
         videos.append((name, v, a, [(name, v, a)], marks))
     jobs = []
     for name, v, a, takes, marks in sorted(videos, key=lambda x: -Path(x[1]).stat().st_size):
         jobs += marks
-        jobs.append(Job(f"model {name}", model_job, (v, a, cache), tuple(j.name for j in marks[:1])))
+        jobs.append(Job(f"model {name}", model_job, (v, a, cache), (f"annotate {name}",) if marks else ()))
         jobs += [Job(f"track {t}", track_job, (v, a, tv, ta, cache), (f"model {name}",)) for t, tv, ta in takes]
         if marks:
-            jobs.append(Job(f"accuracy {name}", accuracy_job, (v, clips[name][2], cache), (marks[1].name,)))
+            jobs.append(Job(f"accuracy {name}", accuracy_job, (v, clips[name][2], cache),
+                            (f"annotate {name} every {REAL_EVERY}th frame",)))
     return jobs
 
 

@@ -79,3 +79,35 @@ def test_real_clips_marks_are_kept_until_what_made_them_changes(tmp_path, monkey
     monkeypatch.setattr(replicate.annotate, "__file__", str(code))
     build.annotate_real(str(video), folder, every=5)
     assert calls == [None, 5, 5, 5]
+
+
+def test_the_sparse_real_marks_are_those_of_every_frame(tmp_path, monkeypatch):
+    """The model's and the appearance page's marks, taken from dlib's marks on every frame, are
+    the files annotate_real writes when it marks those frames itself (a frame without a face
+    stays unmarked in both)."""
+    import numpy as np
+    import replicate.annotate
+    from replicate.landmarks import write_pts
+    from replicate.outputs import output_folder
+    from replicate.video import VideoWriter
+
+    video = tmp_path / "clip.mp4"
+    with VideoWriter(video, 25.0, (64, 48)) as w:
+        for i in range(40):
+            w.write(np.full((48, 64, 3), i * 5, np.uint8))
+
+    def fake_annotate(video, folder, count, every, progress):     # a face in every frame but 10
+        with output_folder(folder, "annotate") as tmp:
+            for i in replicate.annotate.frames_to_annotate(40, count, every):
+                if i != 10:
+                    write_pts(tmp / f"{i:06d}.pts", np.full((68, 2), float(i)) + np.arange(68)[:, None])
+
+    monkeypatch.setattr(replicate.annotate, "annotate_video", fake_annotate)
+    monkeypatch.setattr(build, "log", lambda text: None)
+    each = build.annotate_real(str(video), str(tmp_path / "each"), every=1)
+    for every in (None, 5):
+        direct = build.annotate_real(str(video), str(tmp_path / f"direct{every}"), every=every)
+        taken = build.marks_subset(str(video), each, str(tmp_path / f"taken{every}"), every)
+        files = lambda folder: {p.name: p.read_bytes() for p in Path(folder).glob("*.pts")}
+        assert files(taken) == files(direct) and files(taken)
+    assert "000010.pts" not in files(tmp_path / "taken5") and "000005.pts" in files(tmp_path / "taken5")

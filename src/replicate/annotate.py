@@ -11,7 +11,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["DlibAnnotator", "annotate_video"]
+__all__ = ["DlibAnnotator", "annotate_video", "frames_to_annotate"]
 
 
 class DlibAnnotator:
@@ -62,6 +62,14 @@ class DlibAnnotator:
         return np.array([(p.x, p.y) for p in shape.parts()], dtype=float)
 
 
+def frames_to_annotate(n_frames: int, count: int = 150, every: int | None = None) -> np.ndarray:
+    """The frames :func:`annotate_video` marks in a video of ``n_frames``: ``count`` evenly spread
+    (at most a third of them, frame 0 and the last among them), or ``0, every, 2 every, ...``."""
+    if every is not None:
+        return np.arange(0, n_frames, int(every))
+    return np.unique(np.round(np.linspace(0, n_frames - 1, max(2, min(count, n_frames // 3)))).astype(int))
+
+
 def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progress: bool = True,
                    annotator: DlibAnnotator | None = None, every: int | None = None) -> np.ndarray:
     """Mark an evenly spread subset of a video's frames with dlib and write them as ``.pts`` files.
@@ -109,11 +117,7 @@ def annotate_video(video, out_dir, count: int = 150, max_tries: int = 25, progre
     if every is not None and not (int(every) == every and every >= 1):
         raise InputError(f"every={every} must be a positive whole number of frames")
     reader = VideoReader(video)
-    n = len(reader)
-    if every is None:
-        wanted = np.unique(np.round(np.linspace(0, n - 1, max(2, min(count, n // 3)))).astype(int))
-    else:
-        wanted = np.arange(0, n, int(every))
+    wanted = frames_to_annotate(len(reader), count, every)
     if annotator is None:
         try:
             annotator = DlibAnnotator()

@@ -435,8 +435,8 @@ def folds(Y: np.ndarray, fps: float, *, n_folds: int = N_FOLDS, n_seeds: int = 3
         except InputError as err:
             raise InputError(f"fold of frames {a}-{b}: {err}") from None
         gens = [generate(models, len(train), seed + k, junction=junction) for k in range(n_seeds)]
-        scores = {m: {kind: float(np.mean([compare(held, g[m], pairs=pairs)[kind].mu for g in gens]))
-                      for kind in OVERLAPS} for m in MODELS if m in gens[0]}
+        scored = {m: [compare(held, g[m], pairs=pairs) for g in gens] for m in MODELS if m in gens[0]}
+        scores = {m: {kind: float(np.mean([c[kind].mu for c in cs])) for kind in OVERLAPS} for m, cs in scored.items()}
         replay = compare(held, train, pairs=pairs)
         scores["replay"] = {kind: replay[kind].mu for kind in OVERLAPS}
         fold = {"frames": [int(a), int(b)], "scores": scores}

@@ -416,8 +416,7 @@ class BehaviourModel(RequiresFit):
         rng = np.random.default_rng(MATCH_SEED)
         joined = self.sample_junctions(n, rng, (self.junction,), residual=False)[self.junction][0]
         noise = self.residual_.simulate(n + RESIDUAL_BURN_IN, rng=rng, initial=np.zeros((2, self.d_)))[RESIDUAL_BURN_IN:]
-        deficit = (acceleration_power(Y, self.fps_, above, boundaries if len(boundaries) else None)
-                   - acceleration_power(joined, self.fps_, above))
+        deficit = acceleration_power(Y, self.fps_, above, boundaries) - acceleration_power(joined, self.fps_, above)
         power = acceleration_power(noise, self.fps_, above)
         self.residual_scale_ = float(np.sqrt(deficit / power)) if deficit > 0 and power > 0 else 0.0
         r = self.residual_
