@@ -1,5 +1,6 @@
 """Tests of the variable length Markov model (probabilistic suffix tree)."""
 
+import itertools
 import json
 
 import matplotlib
@@ -211,3 +212,44 @@ def test_dict_round_trip_and_text(labels):
 def test_bad_input(kwargs, fit_args, match):
     with pytest.raises(ValueError, match=match):
         VLMM(**kwargs).fit(*fit_args)
+
+
+
+def long_run_frequencies(model, depth):
+    """Exact long-run label frequencies of a chain drawn from ``model``: the stationary
+    distribution over every history of ``depth`` labels (the tree's deepest context)."""
+    K = model.n_labels_
+    histories = list(itertools.product(range(K), repeat=depth))
+    index = {h: i for i, h in enumerate(histories)}
+    T = np.zeros((len(histories), len(histories)))
+    for h in histories:
+        T[index[h], [index[h[1:] + (a,)] for a in range(K)]] = model.next_distribution(list(h))
+    w, V = np.linalg.eig(T.T)
+    pi = np.real(V[:, np.argmin(abs(w - 1))])
+    return np.bincount([h[-1] for h in histories], weights=pi / pi.sum(), minlength=K)
+
+
+def test_long_run_frequencies_are_the_datas_on_short_sequences():
+    """On a few dozen labels (a short clip's pieces) the tree keeps deep contexts seen once or
+    twice. A chain drawn from it must still visit each label about as often as the data do.
+    Predicting from each context's full counts, rather than from the histories it is the longest
+    context of, counts the occurrences its kept children predict twice: over 30 sequences of 50
+    labels the total variation from the data's frequencies averaged 0.052 (up to 0.12), against
+    0.021 now. What remains is of the order of one label in 50: the ends of the sequence, and
+    trees whose next context is not set by the current one and the label alone."""
+    tv = []
+    for seed in range(30):
+        x = source(50, seed)
+        model = VLMM(max_depth=4, keep_depth=1).fit(x)
+        assert max(map(len, model.contexts_)) == 4
+        tv.append(0.5 * np.abs(long_run_frequencies(model, 4) - np.bincount(x, minlength=3) / len(x)).sum())
+    assert np.mean(tv) < 0.03
+
+
+def test_first_order_chain_keeps_its_full_counts(labels):
+    """Where no longer context is kept, a context predicts every label that follows it."""
+    m = VLMM(max_depth=1, keep_depth=1).fit(labels)
+    for c in m.counts_:
+        if c:
+            follows = np.flatnonzero(labels[:-1] == c[0]) + 1
+            np.testing.assert_array_equal(m.counts_[c], np.bincount(labels[follows], minlength=3))
