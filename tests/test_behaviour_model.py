@@ -7,7 +7,7 @@ import pytest
 
 from replicate.ar import fit_ar2
 from replicate.behaviour import BehaviourModel
-from replicate.behaviour.model import SMOOTH_FRAMES
+from replicate.behaviour.model import RESIDUAL_INNOVATIONS, SMOOTH_FRAMES
 from replicate.compare import compare
 from replicate.errors import NotFittedError
 from replicate.measures import high_frequency_ratio
@@ -153,6 +153,10 @@ def test_the_residual_process_restores_the_frame_noise(model, plain_model, sourc
     # the misfit is the noise plus the little the modes miss of the moves (measured: 0.029-0.040)
     sd = np.sqrt(np.diag(ar.stationary_covariance()))
     assert np.all((sd > 0.8 * 0.03) & (sd < 1.5 * 0.03))
+    # its innovations are the misfits' own, standardised, at most RESIDUAL_INNOVATIONS of them
+    w = ar.innovations
+    assert 100 < len(w) <= RESIDUAL_INNOVATIONS and w.shape[1] == model.d_
+    np.testing.assert_allclose(np.cov(w.T), np.eye(model.d_), atol=0.2)
     with_noise, _ = model.sample(len(Y), rng=1)
     smooth, _ = plain_model.sample(len(Y), rng=1)
     # measured on seeds 1-3: 0.86-0.91 with the residual process, 0.40-0.46 without it; speed
@@ -293,6 +297,7 @@ def test_determinism_and_save_load(model, tmp_path):
         np.testing.assert_array_equal(lc, ld)
     np.testing.assert_array_equal(loaded.segmentation_.nodes, model.segmentation_.nodes)
     assert loaded.vlmm_.to_text() == model.vlmm_.to_text()
+    np.testing.assert_array_equal(loaded.residual_.innovations, model.residual_.innovations)
 
 
 def test_no_piece_or_context_crosses_a_sequence_boundary(source):

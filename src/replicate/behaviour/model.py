@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from ..ar import AR2Process, fit_ar2
+from ..ar import AR2Process, fit_ar2, standardised_residuals
 from .._checks import RequiresFit, as_trajectory, check_fitted, check_fps, sequence_lengths
 from ..errors import InputError
 from ..io import read_model, save_model
@@ -43,6 +43,8 @@ SMOOTH_FRAMES = 4
 DURATION_TEST_MEMBERS, DURATION_TEST_LEVEL = 8, 0.01
 #: Frames the residual process runs before its output is used, to forget its zero start.
 RESIDUAL_BURN_IN = 100
+#: Most standardised misfit innovations the residual process keeps to draw from (evenly spread).
+RESIDUAL_INNOVATIONS = 2000
 #: Seed and least length of the sample that :meth:`BehaviourModel.fit` measures the joined pieces'
 #: high-frequency power on, to set the residual process's level (``residual_level="matched"``).
 MATCH_SEED, MATCH_FRAMES = 0, 5000
@@ -420,7 +422,8 @@ class BehaviourModel(RequiresFit):
         power = acceleration_power(noise, self.fps_, above)
         self.residual_scale_ = float(np.sqrt(deficit / power)) if deficit > 0 and power > 0 else 0.0
         r = self.residual_
-        self.residual_ = (AR2Process(r.mean, r.A1, r.A2, r.B0 * self.residual_scale_) if self.residual_scale_ > 0
+        self.residual_ = (AR2Process(r.mean, r.A1, r.A2, r.B0 * self.residual_scale_, innovations=r.innovations)
+                          if self.residual_scale_ > 0
                           else None)
 
     def _fit_residual(self, Y: np.ndarray, sub, vectors: np.ndarray) -> AR2Process | None:
@@ -429,6 +432,12 @@ class BehaviourModel(RequiresFit):
         Each piece is projected on its group's kept modes, turned back into frames at its own
         timings, and subtracted from its frames; the misfits of the runs of consecutive pieces
         are series with no gap, fitted as in :func:`replicate.ar.fit_ar2` and re-centred on 0.
+        The process draws its innovations from the fit's own standardised residuals (at most
+        :data:`RESIDUAL_INNOVATIONS` of them), not from a normal law: tracking and annotation
+        noise is heavy-tailed (kurtosis 5-80 on the book's videos). Against the joined pieces'
+        own training speed overlap, over 5 seeds, normal innovations of the same covariance gave
+        V1 -0.009, V2 -0.020, R1 -0.029, R2 -0.027, V3 +0.052 and the stress row +0.027;
+        these give -0.006, -0.010, -0.022, -0.019, +0.060 and +0.040.
         """
         misfit = [None] * len(self.pieces_)
         for k, g in enumerate(self.groups_):
@@ -442,13 +451,19 @@ class BehaviourModel(RequiresFit):
         runs = np.split(np.arange(len(self.pieces_)), np.cumsum(self.label_lengths_)[:-1])
         series = [np.concatenate([misfit[j] for j in run]) for run in runs]
         series = [r for r in series if len(r) >= 3]
+        if not series:
+            return None
+        lengths, series = [len(r) for r in series], np.concatenate(series)
         try:
-            ar = fit_ar2(np.concatenate(series), lengths=[len(r) for r in series]) if series else None
+            ar = fit_ar2(series, lengths=lengths)
         except InputError:                  # too few frames for d dimensions, or a constant one
             return None
-        if ar is None or not ar.is_stable():
+        if not ar.is_stable():
             return None
-        return AR2Process(np.zeros(self.d_), ar.A1, ar.A2, ar.B0)
+        w = standardised_residuals(ar, series, lengths)
+        # evenly spread rows: the innovations are close to independent, so these keep their law
+        w = w[np.unique(np.linspace(0, len(w) - 1, min(len(w), RESIDUAL_INNOVATIONS)).round().astype(int))]
+        return AR2Process(np.zeros(self.d_), ar.A1, ar.A2, ar.B0, innovations=w)
 
     def _time_weight(self, Y: np.ndarray, delta: np.ndarray) -> float:
         """The weight of the timings in the group vectors: ``time_weight`` if given, else
@@ -629,7 +644,8 @@ class BehaviourModel(RequiresFit):
         for k, g in enumerate(self.groups_):
             arrays.update(g.to_arrays(f"group{k}_"))
         if self.residual_ is not None:
-            arrays.update(residual_A1=self.residual_.A1, residual_A2=self.residual_.A2, residual_B0=self.residual_.B0)
+            arrays.update(residual_A1=self.residual_.A1, residual_A2=self.residual_.A2, residual_B0=self.residual_.B0,
+                          residual_innovations=self.residual_.innovations)
         meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_, "time_weight": self.time_weight_,
                 "timing_floor": self.timing_floor_, "residual_scale": self.residual_scale_,
                 "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
@@ -655,5 +671,6 @@ class BehaviourModel(RequiresFit):
         model.timing_floor_ = float(meta["timing_floor"])
         model.residual_scale_ = float(meta.get("residual_scale", 1.0))
         model.residual_ = (AR2Process(np.zeros(model.d_), arrays["residual_A1"], arrays["residual_A2"],
-                                      arrays["residual_B0"]) if "residual_A1" in arrays else None)
+                                      arrays["residual_B0"], innovations=arrays["residual_innovations"])
+                           if "residual_A1" in arrays else None)
         return model
