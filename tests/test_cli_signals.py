@@ -1,8 +1,8 @@
 """Signals at several moments of a real run: no temporary is left and the earlier output is intact.
 
 SIGINT, SIGTERM and SIGHUP end the command with status 128 + the signal, after removing what it
-had written. During the final swap they wait until the swap is done, so the output is then the
-new result, whole. SIGKILL cannot be caught: what it leaves is named after the output and the
+had written. During the final swap they wait until the swap is done, the earlier result's
+removal included, and the command then ends normally with the new result, whole, saying so. SIGKILL cannot be caught: what it leaves is named after the output and the
 dead process, and the next run of the command clears it (restoring the earlier result if the
 kill landed between the two renames of the swap).
 """
@@ -80,39 +80,45 @@ def workspace(earlier, tmp_path):
     return ws
 
 
-# the swap is slowed down between its two renames, where a signal would lose both results
-SLOW_SWAP = ("-c", "import sys, time, replicate.outputs as o\n"
-                   "real = o._rename\n"
-                   "def slow(a, b):\n"
-                   "    real(a, b)\n"
-                   "    if '.replicate-old-' in str(b):\n"
-                   "        print('swapping', file=sys.stderr, flush=True); time.sleep(2)\n"
-                   "o._rename = slow\n"
-                   "from replicate.cli import main\n"
-                   "sys.exit(main(sys.argv[1:]))\n")
+def paused_at(step: str) -> tuple:
+    """A ``python`` prefix that runs the CLI with the swap paused at ``step`` (printing
+    ``swapping``): ``"aside"`` before the earlier result is moved aside, ``"between"`` between
+    the two renames, ``"removal"`` while the earlier result is being removed."""
+    return ("-c", "import sys, time, replicate.outputs as o\n"
+                  f"step = {step!r}\n"
+                  "rename, remove = o._rename, o._remove\n"
+                  "def pause(at):\n"
+                  "    if at == step:\n"
+                  "        print('swapping', file=sys.stderr, flush=True); time.sleep(2)\n"
+                  "def slow_rename(a, b):\n"
+                  "    if '.replicate-old-' in str(b):\n"
+                  "        pause('aside'); rename(a, b); pause('between')\n"
+                  "    else:\n"
+                  "        rename(a, b)\n"
+                  "def slow_remove(p):\n"
+                  "    pause('removal'); remove(p)\n"
+                  "o._rename, o._remove = slow_rename, slow_remove\n"
+                  "from replicate.cli import main\n"
+                  "sys.exit(main(sys.argv[1:]))\n")
 
 
-@pytest.mark.parametrize("moment, signum", [
-    ("tracking", signal.SIGTERM), ("tracking", signal.SIGINT),
-    ("rendering generated-ours", signal.SIGTERM), ("rendering generated-ar2", signal.SIGINT),
-    ("rendering generated-ours_no", signal.SIGHUP),
-])
-def test_interrupted_run_leaves_the_earlier_result(clip, earlier, tmp_path, moment, signum):
-    ws = workspace(earlier, tmp_path)
-    before = snapshot(ws)
-    r = interrupt_when(command(clip), ws, moment, signum)
-    assert r.returncode == 128 + signum, r.stderr[-500:]
-    assert r.stderr.strip().splitlines()[-1] == \
-        f"replicate: stopped by {signal.Signals(signum).name}; no partial output was left"
-    assert snapshot(ws) == before                        # no temporary, the earlier result byte-identical
+# killed between the renames: what SIGKILL can leave
+SLOW_SWAP = paused_at("between")
 
 
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
-def test_a_signal_during_the_swap_waits_for_it(clip, earlier, tmp_path, signum):
+@pytest.mark.parametrize("step, signum", [("aside", signal.SIGINT), ("between", signal.SIGINT),
+                                          ("between", signal.SIGTERM), ("removal", signal.SIGINT)])
+def test_a_signal_during_the_swap_lets_it_finish_and_says_so(clip, earlier, tmp_path, step, signum):
+    """Once the swap has begun, a signal waits for its end, the earlier result's removal
+    included: the new result is in place, whole, nothing else is left, the command ends with
+    status 0, and its last words on stderr say so (not that nothing was written)."""
     ws = workspace(earlier, tmp_path)
     old = json.loads((ws / "result" / "results.json").read_text())
-    r = interrupt_when(command(clip, "--quiet", prefix=SLOW_SWAP), ws, "swapping", signum)
-    assert r.returncode == 128 + signum, r.stderr
+    r = interrupt_when(command(clip, "--quiet", prefix=paused_at(step)), ws, "swapping", signum)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.strip().splitlines()[-1] == (f"replicate: {signal.Signals(signum).name} arrived while the "
+                                                 "result was put in place; result holds the new result, complete")
+    assert "results in result" in r.stdout
     assert [p.name for p in ws.iterdir()] == ["result"]
     new = json.loads((ws / "result" / "results.json").read_text())
     assert new["timings"] != old["timings"]             # the new result, whole

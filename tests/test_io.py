@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from replicate.errors import InputError
-from replicate.io import (load_model, read_model, remove_stale_temporaries, save_model, temp_prefix,
+from replicate.io import (HOST, load_model, read_model, remove_stale_temporaries, save_model, temp_prefix,
                           write_npz_atomic, write_text_atomic)
 
 
@@ -128,17 +128,20 @@ def test_stale_temporaries_of_dead_processes_are_removed(tmp_path):
     out = tmp_path / "result"
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
                           text=True).stdout.strip()
-    (tmp_path / f".result.replicate-tmp-{dead}-abc").mkdir()
-    (tmp_path / f".result.replicate-tmp-{dead}-def").write_text("partial")
+    (tmp_path / f".result.replicate-tmp-{HOST}-{dead}-abc").mkdir()
+    (tmp_path / f".result.replicate-tmp-{HOST}-{dead}-def").write_text("partial")
     mine = tmp_path / (temp_prefix(out) + "x")
     mine.write_text("this process is alive")
-    other = tmp_path / ".other.replicate-tmp-1-x"
-    other.write_text("another output's")
+    kept = [tmp_path / ".other.replicate-tmp-1-x",                          # another output's
+            tmp_path / f".result.replicate-tmp-elsewhere-{dead}-x",        # another host's, maybe alive
+            tmp_path / f".result.replicate-old-{dead}-ab"]                  # a look-alike without a host
+    for p in kept:
+        p.write_text("not ours to remove")
     removed = remove_stale_temporaries(out)
-    assert len(removed) == 2 and mine.exists() and other.exists()
+    assert len(removed) == 2 and mine.exists() and all(p.read_text() == "not ours to remove" for p in kept)
     # a run killed mid-swap left the earlier result aside and none in place: it comes back
-    (tmp_path / f".result.replicate-old-{dead}-q").mkdir()
-    (tmp_path / f".result.replicate-old-{dead}-q" / "results.json").write_text(json.dumps({"old": 1}))
+    (tmp_path / f".result.replicate-old-{HOST}-{dead}-q").mkdir()
+    (tmp_path / f".result.replicate-old-{HOST}-{dead}-q" / "results.json").write_text(json.dumps({"old": 1}))
     remove_stale_temporaries(out)
     assert json.loads((out / "results.json").read_text()) == {"old": 1}
 

@@ -6,9 +6,10 @@ temporary file and a rename, so a save never leaves a new half beside an old hal
 with ``allow_pickle=False``, so loading runs no code. A damaged or foreign file raises
 :class:`~replicate.errors.InputError` naming it.
 
-Temporary files and folders are named ``.NAME.replicate-tmp-PID-XXXX`` beside their target, so
-that what a killed run leaves behind is recognisable and :func:`remove_stale_temporaries` can
-clear it on the next run.
+Temporary files and folders are named ``.NAME.replicate-tmp-HOST-PID-XXXX`` beside their
+target, so that what a killed run leaves behind is recognisable and :func:`remove_stale_temporaries`
+can clear it on the next run on the same host: on a file system shared across a cluster, another
+host's process cannot be seen, so its temporaries are never taken for stale.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import json
 import os
 import re
 import shutil
+import socket
 import tempfile
 import zipfile
 from contextlib import contextmanager
@@ -32,19 +34,24 @@ __all__ = ["write_text_atomic", "write_bytes_atomic", "write_npz_atomic", "write
 
 T = TypeVar("T")
 _KIND, _META = "__kind__", "__meta__"
+#: This host in temporaries' names: its name with every character but letters and digits as "_".
+HOST = re.sub(r"[^A-Za-z0-9]", "_", socket.gethostname()) or "_"
 
 
 def temp_prefix(path: str | os.PathLike, tag: str = "tmp") -> str:
-    """The name prefix of this process's temporaries for ``path``: ``.NAME.replicate-TAG-PID-``."""
-    return f".{Path(path).name}.replicate-{tag}-{os.getpid()}-"
+    """The name prefix of this process's temporaries for ``path``: ``.NAME.replicate-TAG-HOST-PID-``."""
+    return f".{Path(path).name}.replicate-{tag}-{HOST}-{os.getpid()}-"
 
 
 def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
-    """Remove the temporaries that killed runs left beside ``path`` (their process is gone).
+    """Remove the temporaries that killed runs of this host left beside ``path``.
 
-    A run killed between moving an earlier result aside and moving the new one in (only SIGKILL
-    can land there) leaves the earlier result as ``.NAME.replicate-old-PID-*``; it is moved back
-    to ``path`` when ``path`` is missing, and removed otherwise.
+    Stale means named by :func:`temp_prefix` with this :data:`HOST` and the PID of a process
+    that no longer exists. Anything else is left alone: another host's temporaries (its process
+    may be alive), and files that merely look like temporaries. A run killed between moving an
+    earlier result aside and moving the new one in (only SIGKILL can land there) leaves the
+    earlier result as ``.NAME.replicate-old-HOST-PID-*``; it is moved back to ``path`` when
+    ``path`` is missing, and removed otherwise.
 
     Returns
     -------
@@ -52,7 +59,7 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
         What was removed or restored.
     """
     path = Path(path)
-    found = re.compile(rf"\.{re.escape(path.name)}\.replicate-(tmp|old)-(\d+)-")
+    found = re.compile(rf"\.{re.escape(path.name)}\.replicate-(tmp|old)-{re.escape(HOST)}-(\d+)-")
     done = []
     if not path.parent.is_dir():
         return done

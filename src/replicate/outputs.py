@@ -2,8 +2,9 @@
 
 An output folder is built under a temporary name beside its target and swapped in only when it is
 complete; an earlier result at the target is moved aside first and removed after, with signals
-held back across the two renames, so an interrupt at any moment leaves either the earlier result
-or the new one, whole. Every folder written here carries a marker file (:data:`MARKER`) naming
+held back from the first rename to the end of that removal, so an interrupt at any moment leaves
+either the earlier result untouched (before the swap; the command stops) or the new one, whole,
+and nothing else (during it; the command ends normally and says so). Every folder written here carries a marker file (:data:`MARKER`) naming
 the command that wrote it, and a target that exists is replaced only when it carries the marker
 of the same command (or is empty): a user's own folder is never deleted. Single-file outputs are
 archives whose ``__kind__`` entry plays the marker's part (:func:`replicate.io.archive_kind`).
@@ -16,6 +17,7 @@ import os
 import secrets
 import shutil
 import signal
+import sys
 import tempfile
 import threading
 from contextlib import contextmanager
@@ -53,23 +55,25 @@ def raise_on_signals() -> None:
 
 
 @contextmanager
-def deferred_signals() -> Iterator[None]:
-    """Hold SIGINT, SIGTERM and SIGHUP back inside the block; one that arrived is raised after it.
+def deferred_signals(reraise: bool = True) -> Iterator[list[int]]:
+    """Hold SIGINT, SIGTERM and SIGHUP back inside the block, and yield the list they arrive in.
 
-    Python runs signal handlers in the main thread between bytecodes, whichever thread the
-    kernel delivered the signal to, so a mask would not hold; a recording handler does.
+    With ``reraise``, the first one that arrived is raised after the block. Python runs signal
+    handlers in the main thread between bytecodes, whichever thread the kernel delivered the
+    signal to, so a mask would not hold; a recording handler does. Elsewhere than in the main
+    thread nothing is held (no handler can be set there) and the list stays empty.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
     pending: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield pending
+        return
     previous = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in SIGNALS}
     try:
-        yield
+        yield pending
     finally:
         for s, h in previous.items():
             signal.signal(s, signal.SIG_DFL if h is None else h)
-        if pending:
+        if pending and reraise:
             signal.raise_signal(pending[0])
 
 
@@ -80,31 +84,36 @@ def _remove(path: Path) -> None:
         path.unlink(missing_ok=True)
 
 
-def swap_into_place(new: str | os.PathLike, out: str | os.PathLike) -> None:
+def swap_into_place(new: str | os.PathLike, out: str | os.PathLike) -> int | None:
     """Move the complete folder (or file) ``new`` to ``out``, replacing what is there.
 
-    The earlier ``out`` is renamed aside, ``new`` renamed in, and only then is the earlier one
-    removed; signals wait until both renames are done. Only SIGKILL can stop the run between
-    them, leaving the earlier result as ``.NAME.replicate-old-PID-*``, which
+    The earlier ``out`` is renamed aside, ``new`` renamed in, and the earlier one removed, with
+    signals held back from the first rename to the end of the removal: once the swap has begun
+    it completes, and the only outcomes are the earlier result untouched (a rename failed, and
+    the error is raised) or the new one in place with nothing else left. Only SIGKILL can stop
+    the run in between, leaving the earlier result as ``.NAME.replicate-old-HOST-PID-*``, which
     :func:`replicate.io.remove_stale_temporaries` moves back on the next run.
+
+    Returns
+    -------
+    int or None
+        The signal that arrived during the swap, which did not stop it; None if none did.
     """
     out = Path(out)
-    old = None
-    try:
-        with deferred_signals():
-            if out.exists() or out.is_symlink():
-                old = out.with_name(temp_prefix(out, "old") + secrets.token_hex(4))
-                _rename(out, old)
-            try:
-                _rename(new, out)
-            except BaseException:
-                if old is not None:
-                    _rename(old, out)
-                    old = None
-                raise
-    finally:
+    with deferred_signals(reraise=False) as held:
+        old = None
+        if out.exists() or out.is_symlink():
+            old = out.with_name(temp_prefix(out, "old") + secrets.token_hex(4))
+            _rename(out, old)
+        try:
+            _rename(new, out)
+        except BaseException:
+            if old is not None:
+                _rename(old, out)
+            raise
         if old is not None:
             _remove(old)
+    return held[0] if held else None
 
 
 def _marker_command(folder: Path) -> str | None:
@@ -158,10 +167,17 @@ def prepare_output(out, command: str, inputs: Iterable = (), *, kind: str = "fol
             raise InputError(f"{flag} {out}: contains the input {given}; name a new {what}")
         if inp in real.parents:
             raise InputError(f"{flag} {out}: lies inside the input {given}; name a {what} elsewhere")
-    if out.parent.is_dir():
-        if not os.access(out.parent, os.W_OK):
-            raise InputError(f"{flag} {out}: the folder {out.parent} is not writable")
-        remove_stale_temporaries(out)
+    if out.parent.is_dir() and not os.access(out.parent, os.W_OK):
+        raise InputError(f"{flag} {out}: the folder {out.parent} is not writable")
+    _check_existing(out, command, kind, archive, flag)
+    # only once the output is accepted: a refusal leaves everything beside it as it was
+    if remove_stale_temporaries(out):
+        _check_existing(out, command, kind, archive, flag)        # an earlier result may be back
+    return out
+
+
+def _check_existing(out: Path, command: str, kind: str, archive: str | None, flag: str) -> None:
+    """Refuse an existing ``out`` that ``command`` may not replace (see :func:`prepare_output`)."""
     if out.exists():
         if kind == "folder":
             if not out.is_dir():
@@ -177,15 +193,16 @@ def prepare_output(out, command: str, inputs: Iterable = (), *, kind: str = "fol
                                  "name a new file, or remove this one yourself")
     elif kind == "file" and not out.parent.is_dir():
         raise InputError(f"{flag} {out}: the folder {out.parent} does not exist")
-    return out
 
 
 @contextmanager
 def output_folder(out, command: str) -> Iterator[Path]:
     """A temporary folder beside ``out`` that replaces it, whole, when the block succeeds.
 
-    The folder gets the :data:`MARKER` of ``command``; on failure or interrupt it is removed and
-    ``out`` is left as it was. Check ``out`` with :func:`prepare_output` first.
+    The folder gets the :data:`MARKER` of ``command``; on failure or interrupt before the swap
+    it is removed and ``out`` is left as it was. A signal during the swap does not stop it
+    (:func:`swap_into_place`): the block then ends normally, after a line on stderr saying that
+    the new result is complete. Check ``out`` with :func:`prepare_output` first.
     """
     out = Path(out)
     try:
@@ -197,6 +214,10 @@ def output_folder(out, command: str) -> Iterator[Path]:
         yield tmp
         write_text_atomic(tmp / MARKER, json.dumps({"command": command}))
         os.chmod(tmp, 0o755)
-        swap_into_place(tmp, out)
+        held = swap_into_place(tmp, out)
+        if held is not None:
+            print(f"replicate: {signal.Signals(held).name} arrived while the result was put in place; "
+                  f"{out} holds the new result, complete", file=sys.stderr)
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        with deferred_signals():                # a second signal must not cut the clean-up short
+            shutil.rmtree(tmp, ignore_errors=True)
