@@ -143,3 +143,24 @@ def test_sigkill_leftovers_are_cleared_by_the_next_run(clip, earlier, tmp_path):
     r = subprocess.run(command(clip, annotations=tmp_path / "nope"), cwd=ws, capture_output=True, text=True)
     assert r.returncode == 2
     assert snapshot(ws) == before
+
+
+# the CLI's start-up slowed down at its numpy import, after the interpreter and replicate are up
+SLOW_START = ("-c", "import builtins, sys, time\n"
+                    "real = builtins.__import__\n"
+                    "def slow(name, *args, **kwargs):\n"
+                    "    if name == 'numpy' and 'numpy' not in sys.modules:\n"
+                    "        sys.stderr.write('starting\\n'); sys.stderr.flush(); time.sleep(3)\n"
+                    "    return real(name, *args, **kwargs)\n"
+                    "builtins.__import__ = slow\n"
+                    "from replicate.cli import main\n"
+                    "sys.exit(main(sys.argv[1:]))\n")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_during_start_up_is_one_line(clip, tmp_path, signum):
+    r = interrupt_when(command(clip, prefix=SLOW_START), tmp_path, "starting", signum)
+    assert r.returncode == 128 + signum
+    assert r.stderr.strip().splitlines()[-1] == \
+        f"replicate: stopped by {signal.Signals(signum).name} while starting; nothing was written"
+    assert "Traceback" not in r.stderr and list(tmp_path.iterdir()) == []

@@ -26,15 +26,37 @@ import math
 import os
 import re
 import shutil
+import signal
 import sys
+import threading
 import warnings
 from pathlib import Path
 
-import numpy as np
 
-from .behaviour.model import JUNCTIONS
-from .errors import InputError, one_line
-from .outputs import Interrupted, output_folder, prepare_output, raise_on_signals
+def _stopped_starting(signum, frame):
+    # nothing is written yet; the import under way would otherwise end in a traceback
+    print(f"replicate: stopped by {signal.Signals(signum).name} while starting; nothing was written",
+          file=sys.stderr)
+    os._exit(128 + signum)
+
+
+# the imports below take a second; main() installs the handlers of a running command
+_STARTING = ({s: signal.signal(s, _stopped_starting) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+             if threading.current_thread() is threading.main_thread() else {})
+
+import numpy as np  # noqa: E402
+
+from .behaviour.model import JUNCTIONS  # noqa: E402
+from .errors import InputError, one_line  # noqa: E402
+from .outputs import Interrupted, output_folder, prepare_output, raise_on_signals  # noqa: E402
+
+
+def _started(handlers: dict) -> None:
+    for signum, handler in handlers.items():
+        signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+
+
+_started(_STARTING)
 
 __all__ = ["main"]
 
