@@ -32,7 +32,12 @@ def as_matrix(X, name: str, rows: str = "n_rows", cols: str = "n_features", min_
     -------
     (n, m) float ndarray
     """
-    X = np.asarray(X, dtype=float)
+    if np.iscomplexobj(X):
+        raise InputError(f"{name} is complex-valued; pass real numbers")
+    try:
+        X = np.asarray(X, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be numbers, got {type(X).__name__} of {np.asarray(X).dtype}") from None
     if X.ndim != 2:
         raise InputError(f"{name} must be a 2-D ({rows}, {cols}) array, got shape {X.shape}{hint}")
     if X.shape[1] < 1:
@@ -50,10 +55,16 @@ def as_trajectory(Y, name: str = "Y", min_frames: int = 1) -> np.ndarray:
                      f"; pass one row of parameters per frame (a single dimension as {name}[:, None])", "frames")
 
 
-def check_fps(fps) -> float:
-    """``fps`` as a positive finite float."""
-    if isinstance(fps, bool) or not (np.isscalar(fps) and np.isreal(fps) and np.isfinite(fps) and fps > 0):
-        raise InputError(f"fps={fps!r} must be a positive number of frames per second (25 in the paper)")
+#: The frame rates accepted (frames per second): beyond them frame times under- or overflow.
+FPS_RANGE = (1e-3, 1e6)
+
+
+def check_fps(fps, name: str = "fps") -> float:
+    """``fps`` as a finite float within :data:`FPS_RANGE`; ``name`` says where it came from."""
+    low, high = FPS_RANGE
+    if isinstance(fps, bool) or not (np.isscalar(fps) and np.isreal(fps) and np.isfinite(fps) and low <= fps <= high):
+        raise InputError(f"{name}={fps!r} must be a number of frames per second from {low:g} to {high:g} "
+                         "(25 in the paper)")
     return float(fps)
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .aam import AAMFitter
+from ._checks import check_fps
 from .errors import InputError
 from .generators import MODELS
 from .io import read_archive, read_model, save_model, write_npz_atomic
@@ -117,12 +118,16 @@ def load_trajectory(path, name: str | None = None, default: str = "training") ->
         arrays, meta, _ = read_archive(path, TRAJECTORY_KINDS)
         Y, fps = arrays["Y"], meta["fps"]
     if Y.ndim != 2 or Y.shape[0] < 2 or Y.shape[1] < 1 or not np.issubdtype(Y.dtype, np.number) \
-            or not np.isfinite(Y).all():
+            or np.iscomplexobj(Y) or not np.isfinite(Y).all():
         raise InputError(f"{path}: damaged trajectory: Y of shape {Y.shape} and dtype {Y.dtype}; expected "
-                         "a finite (n_frames >= 2, d >= 1) array")
-    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
-        raise InputError(f"{path}: damaged trajectory: fps is {fps!r}, not a positive number")
-    return Y.astype(float), float(fps)
+                         "a finite, real (n_frames >= 2, d >= 1) array")
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)):
+        raise InputError(f"{path}: damaged trajectory: fps is {fps!r}, not a number")
+    try:
+        fps = check_fps(fps, "fps")
+    except InputError as err:
+        raise InputError(f"{path}: damaged trajectory: {err}") from None
+    return Y.astype(float), fps
 
 
 def split_source(spec: str) -> tuple[str, str | None]:

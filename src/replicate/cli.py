@@ -61,7 +61,7 @@ _started(_STARTING)
 __all__ = ["main"]
 
 #: Library parameter names and the flags that set them, for messages.
-_FLAGS = {"n_groups": "--groups", "index_base": "--index-base"}
+_FLAGS = {"n_groups": "--groups", "n_neighbours": "--neighbours", "index_base": "--index-base"}
 
 
 class CLIError(InputError):
@@ -160,7 +160,8 @@ def cmd_run(args) -> None:
                              progress=not args.quiet)
         report = _tracked(args, run.tracked)
         _log(args, f"tracked {len(run.Y)} frames ({report['global_searches']} global searches)")
-        run.evaluate(n_seeds=args.seeds, seed=args.seed, junction=args.junction, n_groups=args.groups)
+        run.evaluate(n_seeds=args.seeds, seed=args.seed, junction=args.junction, n_groups=args.groups,
+                     n_neighbours=args.neighbours)
         run.render(work, args.seconds, pose=args.pose, progress=not args.quiet)
         run.save(work)
     evaluation = run.evaluation
@@ -196,7 +197,8 @@ def cmd_report(args) -> None:
         params = dict(video=str(Path(args.video).resolve()), annotations=str(Path(annotations).resolve()),
                       name=name, label=name, reference_video=str(Path(reference[0]).resolve()) if reference[0] else "",
                       reference_annotations=str(Path(reference[1]).resolve()) if reference[1] else "",
-                      n_groups=args.groups, seed=args.seed, n_seeds=args.seeds, junction=args.junction,
+                      n_groups=args.groups, n_neighbours=args.neighbours, seed=args.seed, n_seeds=args.seeds,
+                      junction=args.junction,
                       render_seconds=args.seconds, render_pose=args.pose,
                       index_base=args.index_base,
                       results_dir=str(work / "results"), static_dir=str(src / "_static"))
@@ -262,7 +264,10 @@ def cmd_fit(args) -> None:
     Y, fps = load_trajectory(trajectory)
     require_frames(Y, args.groups, what=str(trajectory))
     out = prepare_output(_npz(args.out), "fit", [trajectory], kind="file", archive="BehaviourModel")
-    model = BehaviourModel(n_groups=args.groups).fit(Y, fps)
+    try:
+        model = BehaviourModel(n_groups=args.groups, n_neighbours=args.neighbours).fit(Y, fps)
+    except InputError as err:               # about these frames: say which file they came from
+        raise InputError(f"{trajectory}: {err}") from None
     model.save(out)
     print(f"{len(model.pieces_)} sub-trajectories in {model.n_groups_} groups: {out}")
 
@@ -297,6 +302,9 @@ def cmd_compare(args) -> None:
     if ref.shape[1] != gen.shape[1]:
         raise CLIError(f"{args.reference} has {ref.shape[1]} parameters per frame but {args.generated} has "
                        f"{gen.shape[1]}: compare trajectories of the same model")
+    for Y, given in ((ref, args.reference), (gen, args.generated)):
+        if len(Y) < 3:
+            raise CLIError(f"{given} has {len(Y)} frames; comparing speeds needs at least 3")
     result = compare(ref, gen, pairs=args.pairs)
     print(json.dumps({k: {"mu": v.mu, "sigma": v.sigma} for k, v in result.items()}) if args.json else
           "\n".join(f"{k:8s} {v}" for k, v in result.items()))
@@ -348,6 +356,18 @@ def _duration(text: str) -> float:
     return value
 
 
+def _joined_negative_words(argv: list[str]) -> list[str]:
+    """``--flag -inf`` (or ``-nan``) as ``--flag=-inf``: argparse takes a word starting with "-"
+    that is not a plain number for another flag, and would answer "expected one argument"."""
+    out = []
+    for word in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and re.fullmatch(r"-(inf|infinity|nan)", word, re.I):
+            out[-1] = f"{out[-1]}={word}"
+        else:
+            out.append(word)
+    return out
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="replicate", description="The whole replication of Bettinger & Cootes (FG 2004), or its pieces, on your own video.")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -366,6 +386,9 @@ def _parser() -> argparse.ArgumentParser:
         s.add_argument("--groups", type=_at_least(1), default=None,
                        help="K, the number of sub-trajectory groups (default: from the data, about 5 "
                             "sub-trajectories a group, at most 12; the paper used 12)")
+        s.add_argument("--neighbours", type=_at_least(2), default=None,
+                       help="mean shift's neighbours n: fewer find more, smaller modes, so more and "
+                            "shorter sub-trajectories (default: from the trajectory's length)")
 
     def junction(s):
         s.add_argument("--junction", choices=JUNCTIONS, default="smooth",
@@ -451,7 +474,7 @@ def main(argv=None) -> int:
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     raise_on_signals()
     try:
-        args = _parser().parse_args(argv)
+        args = _parser().parse_args(_joined_negative_words(sys.argv[1:] if argv is None else list(argv)))
         with warnings.catch_warnings():
             # numerical warnings on bad data are followed by our own error; they are noise here
             warnings.simplefilter("ignore", RuntimeWarning)

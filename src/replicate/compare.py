@@ -366,8 +366,11 @@ def compare(reference, generated, pairs: str = "upper", lengths=None,
     digest = _digest(R)
 
     def compute():
-        speeds = [as_trajectory(speed(X, n), f"the speeds of {name} (3 frames in a sequence give 2)", 2)
-                  for X, n, name in ((R, lengths, "reference"), (G, generated_lengths, "generated"))]
+        speeds = [speed(X, n) for X, n in ((R, lengths), (G, generated_lengths))]
+        for v, X, name in zip(speeds, (R, G), ("reference", "generated")):
+            if len(v) < 2:
+                raise InputError(f"{name} has {len(X)} frames; its speed histogram needs at least 2 speeds, "
+                                 "so 3 frames in one sequence")
         return {"position": _overlap(R, G, pairs, digest), "speed": _overlap(*speeds, pairs)}
 
     key = (digest, _digest(G), pairs, None if lengths is None else tuple(np.ravel(lengths).tolist()),

@@ -63,6 +63,24 @@ JUNCTIONS = ("smooth", "early", "linear", "condition", "none")
 GROUP_DENSITIES = DENSITIES + ("auto",)
 
 
+#: The spreads (RMS distance of the frames to their mean) a trajectory may have: squared, and
+#: summed over frames and dimensions, they stay far inside floating point's range.
+SCALE_RANGE = (1e-100, 1e100)
+
+
+def check_scale(Y: np.ndarray) -> None:
+    """Refuse a trajectory that does not move, or whose spread is outside :data:`SCALE_RANGE`
+    (nothing else depends on the units: the model is the same for ``Y`` scaled by any factor)."""
+    X = Y - Y.mean(axis=0)
+    top, (low, high) = np.abs(X).max(), SCALE_RANGE
+    if top == 0:
+        raise InputError("Y is constant: every frame has the same parameters, so there is no behaviour to model")
+    s = top * spread(X / top)                  # scaled first, so that squares neither under- nor overflow
+    if not low <= s <= high:
+        raise InputError(f"Y's spread (RMS distance of its frames to their mean) is {s:.3g}, outside "
+                         f"[{low:g}, {high:g}], where floating point fails: rescale Y, e.g. divide it by {s:.3g}")
+
+
 def default_n_groups(n_pieces: int) -> int:
     """``K`` from the data: about :data:`MEMBERS_PER_GROUP` pieces a group, between 2 and 12.
 
@@ -346,6 +364,7 @@ class BehaviourModel(RequiresFit):
         """
         Y, fps = as_trajectory(Y), check_fps(fps)
         lengths = sequence_lengths(lengths, len(Y))
+        check_scale(Y)
         if self.group_density not in GROUP_DENSITIES:
             raise InputError(f"group_density={self.group_density!r} must be one of {GROUP_DENSITIES}")
         if self.residual_level not in RESIDUAL_LEVELS:
