@@ -236,7 +236,7 @@ def test_overlap_lies_in_the_unit_interval(R, G):
     (lambda: overlap(SQUARE, SQUARE, pairs="lower"), "pairs='lower'"),
     (lambda: overlap(SQUARE[:, :1], SQUARE[:, :1]), "pairs='all' for the 1-D"),
     (lambda: overlap(np.c_[SQUARE, np.ones(8)], np.c_[SQUARE, np.ones(8)]), r"constant in dimension\(s\) \[2\]"),
-    (lambda: compare(SQUARE, SQUARE[:2]), "speeds of generated"),
+    (lambda: compare(SQUARE, SQUARE[:2]), "generated has 2 frames; its speed histogram needs at least 2 speeds"),
     (lambda: compare(SQUARE, SQUARE, lengths=[4, 5]), "sums to 9"),
     (lambda: scott_bin_widths(np.arange(5.0)), "2-D"),
 ])

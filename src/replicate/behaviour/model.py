@@ -16,6 +16,7 @@ from .groups import DENSITIES, GroupModel, split_vector
 from .clustering import GroupingResult, group_subtrajectories
 from .segmentation import Segmentation, segment
 from .subtrajectory import extract_subtrajectories, piece_to_frames
+from .validity import check_model
 from .vlmm import VLMM
 
 __all__ = ["BehaviourModel", "JUNCTIONS", "PAPER", "default_group_density", "default_n_groups", "default_p_min",
@@ -655,6 +656,8 @@ class BehaviourModel(RequiresFit):
         """Save as one ``path.npz`` archive (segmentation, labels and every group's arrays, with the
         settings, frame rate and VLMM as its JSON entry) through :func:`replicate.io.save_model`;
         returns its path."""
+        check_fitted(self, "groups_", "fit(Y, fps)")
+        check_model(self)
         # the Segmentation's array fields go to the npz, its settings to the JSON
         seg = {f.name: getattr(self.segmentation_, f.name) for f in dataclasses.fields(self.segmentation_)}
         arrays = {f"seg_{k}": v for k, v in seg.items() if isinstance(v, np.ndarray)}
@@ -689,7 +692,12 @@ class BehaviourModel(RequiresFit):
         model.fps_, model.d_, model.time_weight_ = float(meta["fps"]), int(meta["d"]), float(meta["time_weight"])
         model.timing_floor_ = float(meta["timing_floor"])
         model.residual_scale_ = float(meta.get("residual_scale", 1.0))
-        model.residual_ = (AR2Process(np.zeros(model.d_), arrays["residual_A1"], arrays["residual_A2"],
-                                      arrays["residual_B0"], innovations=arrays["residual_innovations"])
-                           if "residual_A1" in arrays else None)
+        try:
+            model.residual_ = (AR2Process(np.zeros(model.d_), arrays["residual_A1"], arrays["residual_A2"],
+                                          arrays["residual_B0"], innovations=arrays["residual_innovations"])
+                               if "residual_A1" in arrays else None)
+        except InputError as err:           # the process names its own fields, without the prefix
+            raise InputError(f"residual_{err}") from None
+        model.n_groups_ = len(model.groups_)
+        check_model(model)
         return model

@@ -1,0 +1,125 @@
+"""What a fitted behaviour model satisfies, stated once: checked before it is saved and after it
+is loaded, so that a damaged archive is refused by name rather than generating nonsense.
+
+Each failure raises :class:`~replicate.errors.InputError` naming the archive's field (``fps``,
+``group3_b_var``, ``vlmm.n_labels``, ...) and what it must be.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._checks import FPS_RANGE
+from ..errors import InputError
+
+__all__ = ["check_model"]
+
+
+def _need(ok, field: str, what: str) -> None:
+    if not ok:
+        raise InputError(f"{field} {what}")
+
+
+def _array(x, field: str, shape: tuple, *, low: float | None = None, integer: bool = False) -> np.ndarray:
+    """``x`` as an array of ``shape`` (None: any length) of finite reals, at least ``low``."""
+    x = np.asarray(x)
+    _need(x.dtype.kind in ("iu" if integer else "iuf"), field,
+          f"must hold {'integers' if integer else 'real numbers'}, not {x.dtype}")
+    _need(x.ndim == len(shape) and all(n is None or n == m for n, m in zip(shape, x.shape)), field,
+          f"must have shape ({', '.join('n' if n is None else str(n) for n in shape)}), not {x.shape}")
+    _need(np.isfinite(x).all(), field, "must be finite")
+    _need(low is None or not x.size or x.min() >= low, field, f"must be at least {low}")
+    return x
+
+
+def _number(x, field: str, low: float, high: float = np.inf, *, below: bool = False) -> None:
+    ok = isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) and np.isfinite(x)
+    _need(ok and low <= x and (x < high if below else x <= high), field,
+          f"is {x!r}: must be a number in [{low:g}, {high:g}{')' if below else ']'}")
+
+
+def _whole(x, field: str, low: int) -> None:
+    _need(isinstance(x, (int, np.integer)) and not isinstance(x, bool) and x >= low, field,
+          f"is {x!r}: must be a whole number of at least {low}")
+
+
+def _group(g, k: int, n_features: int) -> None:
+    from .groups import DENSITIES
+
+    p = f"group{k}_"
+    _need(g.density in DENSITIES, p + "density", f"is {g.density!r}: must be one of {DENSITIES}")
+    _whole(g.n_members_, p + "n_members", 1)
+    _array(g.pca_.mean_, p + "pca_mean", (n_features,))
+    comps = _array(g.pca_.components_, p + "pca_components", (None, n_features))
+    m = len(comps)
+    _need(np.allclose(np.linalg.norm(comps, axis=1), 1, atol=1e-6), p + "pca_components",
+          "must be unit vectors (one is zero or scaled)")
+    _array(g.pca_.variances_, p + "pca_variances", (m,), low=0)
+    _number(g.pca_.total_variance_, p + "pca_total_variance", 0)
+    _array(g.b_mean_, p + "b_mean", (m,))
+    _need(len(g.b_var_) in (0, m) and (len(g.b_var_) == m or g.n_members_ == 1), p + "b_var",
+          f"must hold one variance per mode ({m})")
+    _array(g.b_var_, p + "b_var", (len(g.b_var_),), low=0)
+    _array(g.b_members_, p + "b_members", (None, len(g.b_var_)))
+    _number(g.bandwidth_, p + "bandwidth", 0)
+    _array(g.durations_, p + "durations", (None,), low=0)
+    _number(g.start_residual_var_, p + "start_residual_var", 0)
+    _number(g.duration_residual_var_, p + "duration_residual_var", 0)
+
+
+def _vlmm(v, K: int) -> None:
+    _need(v.n_labels_ == K, "vlmm.n_labels", f"is {v.n_labels_!r}: the model has {K} groups")
+    _whole(v.max_depth, "vlmm.max_depth", 0)
+    _whole(v.keep_depth, "vlmm.keep_depth", 0)
+    _number(v.p_min, "vlmm.p_min", 0, 1)
+    _number(v.epsilon, "vlmm.epsilon", 0)
+    _number(v.gamma_min, "vlmm.gamma_min", 0, 1 / K)
+    _number(v.unseen, "vlmm.unseen", 0)
+    _need(() in v.counts_, "vlmm.contexts", "must include the root, []")
+    for c, counts in v.counts_.items():
+        _need(len(c) <= v.max_depth and all(0 <= a < K for a in c), "vlmm.contexts",
+              f"holds {list(c)}: a context is at most max_depth={v.max_depth} labels in [0, {K})")
+        counts = _array(counts, "vlmm.contexts", (K,), low=0, integer=True)
+        _need(counts.sum() > 0, "vlmm.contexts", f"{list(c)} has no counts")
+
+
+def check_model(model) -> None:
+    """Check that a fitted :class:`~replicate.behaviour.BehaviourModel` is one that fitting makes.
+
+    Raises
+    ------
+    InputError
+        Naming the first field that is not, and what it must be.
+    """
+    from .model import GROUP_DENSITIES, JUNCTIONS, RESIDUAL_LEVELS
+
+    params = model.get_params()
+    _need(params["junction"] in JUNCTIONS, "params.junction", f"is {params['junction']!r}: must be one of {JUNCTIONS}")
+    _need(params["residual_level"] in RESIDUAL_LEVELS, "params.residual_level",
+          f"is {params['residual_level']!r}: must be one of {RESIDUAL_LEVELS}")
+    _need(params["group_density"] in GROUP_DENSITIES, "params.group_density",
+          f"is {params['group_density']!r}: must be one of {GROUP_DENSITIES}")
+    _whole(params["n_samples"], "params.n_samples", 2)
+    _number(model.fps_, "fps", *FPS_RANGE)
+    _whole(model.d_, "d", 1)
+    _number(model.time_weight_, "time_weight", np.finfo(float).tiny)
+    _number(model.timing_floor_, "timing_floor", 0, 1, below=True)
+    _number(model.residual_scale_, "residual_scale", 0)
+    K, d, n_samples = len(model.groups_), model.d_, params["n_samples"]
+    _need(K >= 1 and model.n_groups_ == K, "groups", f"must be n_groups={model.n_groups_} of at least 1")
+    pieces = _array(model.pieces_, "pieces", (None, 2), low=0, integer=True)
+    _need((pieces[:, 1] > pieces[:, 0]).all(), "pieces", "must each end after they start")
+    labels = _array(model.labels_, "labels", (len(pieces),), low=0, integer=True)
+    _need(labels.max(initial=0) < K, "labels", f"must be group numbers below {K}")
+    lengths = _array(model.label_lengths_, "label_lengths", (None,), low=1, integer=True)
+    _need(lengths.sum() == len(labels), "label_lengths", f"must add up to the {len(labels)} labels")
+    for k, g in enumerate(model.groups_):
+        _group(g, k, n_samples * (d + 1))
+    _vlmm(model.vlmm_, K)
+    r = model.residual_
+    if r is not None:
+        for name in ("A1", "A2", "B0"):
+            _array(getattr(r, name), f"residual_{name}", (d, d))
+        _need(r.is_stable(), "residual_A1", "and residual_A2 must make a stable process")
+        if r.innovations is not None:
+            _array(r.innovations, "residual_innovations", (None, d))
