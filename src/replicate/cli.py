@@ -314,7 +314,11 @@ def cmd_sweep(args) -> None:
     from .sweep import run_sweep
     from .sweepfile import read_sweep
 
-    sweep = read_sweep(args.sweep, out=args.out, auto_annotate=args.auto_annotate)
+    try:
+        sweep = read_sweep(args.sweep, out=args.out, auto_annotate=args.auto_annotate)
+    except InputError as err:
+        err.file_keys = True                # it names the file's keys, not this command's flags
+        raise
     outcome = run_sweep(sweep, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
                         log=lambda text: _log(args, text))
     done = sum(outcome.computed.values())
@@ -465,7 +469,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _one_line(err: BaseException) -> str:
-    """The message of a bad-input error, in one line, with library parameters named by their flags."""
+    """The message of a bad-input error, in one line, with library parameters named by their flags
+    (except where it names the keys of a file)."""
+    if getattr(err, "file_keys", False):
+        return one_line(err)
     return re.sub(r"\b(" + "|".join(_FLAGS) + r")\b", lambda m: _FLAGS[m.group(1)], one_line(err))
 
 

@@ -53,6 +53,8 @@ __all__ = ["Sweep", "VideoEntry", "read_sweep", "GRID_KEYS", "AUTO"]
 AUTO = "auto"
 #: The parameters a grid may vary.
 GRID_KEYS = tuple(p for p in inspect.signature(BehaviourModel).parameters) + ("junction",)
+#: The grid parameters that count something, and so take whole numbers.
+_WHOLE_KEYS = ("n_groups", "n_neighbours", "every", "n_samples", "max_depth")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _TOP = {"out", "seed", "n_seeds", "pairs", "train_share", "videos", "grid"}
 _VIDEO = {"name", "video", "annotations", "auto_annotate", "index_base", "reference_video",
@@ -107,24 +109,41 @@ class Sweep:
     out: Path | None = field(default=None)
 
 
+def _text(path: Path) -> str:
+    try:
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise InputError(f"{path}: not UTF-8 text (byte {err.start} is {err.object[err.start]:#04x}); "
+                         "save the sweep file as UTF-8") from None
+
+
+def _keys(path: Path, where: str, mapping: dict) -> dict:
+    """``mapping``, whose keys must all be names (YAML also allows numbers, dates, ...)."""
+    odd = [k for k in mapping if not isinstance(k, str)]
+    if odd:
+        raise InputError(f"{path}: {where}key {odd[0]!r} is not a name; keys are words such as "
+                         "name, video, n_groups")
+    return mapping
+
+
 def _load(path: Path) -> dict:
     if path.suffix == ".toml":
         import tomllib
 
         try:
-            return tomllib.loads(path.read_text())
+            return tomllib.loads(_text(path))
         except tomllib.TOMLDecodeError as err:
             raise InputError(f"{path}: not valid TOML: {err}") from None
     if path.suffix in (".yaml", ".yml"):
         import yaml
 
         try:
-            data = yaml.safe_load(path.read_text())
+            data = yaml.safe_load(_text(path))
         except yaml.YAMLError as err:
             raise InputError(f"{path}: not valid YAML: {' '.join(str(err).split())}") from None
         if not isinstance(data, dict):
             raise InputError(f"{path}: the sweep file must hold a mapping (out, seed, n_seeds, videos, grid)")
-        return data
+        return _keys(path, "", data)
     raise InputError(f"{path}: a sweep file ends in .toml, .yaml or .yml")
 
 
@@ -138,6 +157,7 @@ def _video(path: Path, i: int, raw, auto_annotate: int | None) -> VideoEntry:
     where = f"{path}: videos[{i}]"
     if not isinstance(raw, dict):
         raise InputError(f"{where}: give a table with name and video (or trajectory)")
+    _keys(path, f"videos[{i}]: ", raw)
     unknown = set(raw) - _VIDEO
     if unknown:
         raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(_VIDEO))}")
@@ -195,18 +215,21 @@ def _grid(path: Path, raw) -> dict:
     if not isinstance(raw, dict):
         raise InputError(f"{path}: grid must be a table of parameter = [values]")
     grid = {}
-    for key, values in raw.items():
+    for key, values in _keys(path, "grid: ", raw).items():
         if key not in GRID_KEYS:
             raise InputError(f"{path}: grid.{key} is not a parameter; the grid may vary {', '.join(GRID_KEYS)}")
         values = values if isinstance(values, list) else [values]
         if not values:
             raise InputError(f"{path}: grid.{key} is empty: give at least one value")
         for v in values:
+            whole = key in _WHOLE_KEYS
             ok = v in JUNCTIONS if key == "junction" else \
-                v == AUTO or (isinstance(v, (int, float)) and not isinstance(v, bool))
+                v == AUTO or (isinstance(v, (int, float)) and not isinstance(v, bool)
+                              and (not whole or isinstance(v, int)))
             if not ok:
                 raise InputError(f"{path}: grid.{key} = {v!r}: give "
-                                 + (f"one of {', '.join(JUNCTIONS)}" if key == "junction" else f"numbers or {AUTO!r}"))
+                                 + (f"one of {', '.join(JUNCTIONS)}" if key == "junction" else
+                                    f"whole numbers or {AUTO!r}" if whole else f"numbers or {AUTO!r}"))
         if len(set(map(repr, values))) != len(values):
             raise InputError(f"{path}: grid.{key} repeats a value")
         grid[key] = list(values)
