@@ -79,8 +79,15 @@ def _warn(text: str | None) -> None:
 
 
 def _npz(path) -> Path:
+    """``--out`` of an archive: ``.npz`` added to a name without a suffix, another suffix refused
+    (writing ``mine.txt.npz`` beside a user's ``mine.txt`` would surprise)."""
     path = Path(path)
-    return path if path.suffix == ".npz" or not str(path).strip() else path.with_name(path.name + ".npz")
+    if path.suffix == ".npz" or not str(path).strip():
+        return path
+    if path.suffix:
+        raise CLIError(f"--out {path}: an archive's name ends in .npz; name it {path.with_suffix('.npz')} "
+                       f"or {path.name}.npz")
+    return path.with_name(path.name + ".npz")
 
 
 def _existing(path) -> Path:
