@@ -125,6 +125,16 @@ def truncate(source):
     return make
 
 
+def face_leaves(ws):
+    """The clip with its last 45% grey (the face gone), annotated where the face is seen."""
+    frames = list(VideoReader(ws / "video.mp4"))
+    write_video(ws / "lost.mp4", frames[:174] + [np.full_like(frames[0], 128)] * (len(frames) - 174), fps=25)
+    (ws / "bad").mkdir()
+    for f in sorted((ws / "ann").glob("*.pts")):
+        if int(f.stem) < 170:
+            shutil.copy(f, ws / "bad" / f.name)
+
+
 def nothing(ws):
     pass
 
@@ -264,6 +274,8 @@ CASES = [
      "lower --neighbours (more nodes)"),
     ("track into a text file's name", nothing, ("track", "video.mp4", "--annotations", "ann", "--out", "notes.txt"),
      "--out notes.txt: an archive's name ends in .npz; name it notes.npz or notes.txt.npz"),
+    ("the face leaves the frame", face_leaves, ("run", "lost.mp4", "--annotations", "bad", "--out", "new", "--quiet"),
+     "lost.mp4: tracking lost the face in 45% of the frames, and the trajectory cannot be modelled"),
     ("seconds minus infinity", nothing, RUN + ("new", "--seconds", "-inf"), "argument --seconds: -inf seconds"),
     ("trajectory with NaN", rewrite("traj.npz", Y=np.full((317, 12), np.nan)), FIT, "bad.npz: damaged trajectory: Y"),
     ("trajectory 1-D", rewrite("traj.npz", Y=np.zeros(317)), FIT, "bad.npz: damaged trajectory: Y of shape (317,)"),

@@ -144,13 +144,14 @@ def _annotate(video, folder: Path, count: int, quiet: bool) -> np.ndarray:
     return annotate_video(video, folder, count=count, progress=not quiet)
 
 
-def _tracked(args, tracked) -> dict:
-    """Log what tracking made of the video and warn where it lost the face; its report."""
+def _tracked(args, tracked, warn: bool = True) -> dict:
+    """Log what tracking made of the video and (with ``warn``) warn where it lost the face; its report."""
     from .aam.capacity import describe
 
     report = tracked.report()
     _log(args, describe(tracked.fitter.model))
-    _warn(report["warning"])
+    if warn:
+        _warn(report["warning"])
     return report
 
 
@@ -165,10 +166,19 @@ def cmd_run(args) -> None:
     with output_folder(out, "run") as work:
         run = VideoRun.track(args.video, _annotations(args, work), reference=reference, index_base=args.index_base,
                              progress=not args.quiet)
-        report = _tracked(args, run.tracked)
+        report = _tracked(args, run.tracked, warn=False)     # warned once the trajectory is modelled
         _log(args, f"tracked {len(run.Y)} frames ({report['global_searches']} global searches)")
-        run.evaluate(n_seeds=args.seeds, seed=args.seed, junction=args.junction, n_groups=args.groups,
-                     n_neighbours=args.neighbours)
+        try:
+            run.evaluate(n_seeds=args.seeds, seed=args.seed, junction=args.junction, n_groups=args.groups,
+                         n_neighbours=args.neighbours)
+        except InputError as err:
+            if not report["warning"]:
+                raise
+            # the trajectory's fault lies in the frames where the face was lost, not in its columns
+            raise CLIError(f"{args.video}: tracking lost the face in {report['troubled_share']:.0%} of the frames, "
+                           f"and the trajectory cannot be modelled ({str(err).split('; ')[0]}); trim the video to the "
+                           "frames where the face is seen, or annotate some of the lost ones") from None
+        _warn(report["warning"])
         run.render(work, args.seconds, pose=args.pose, progress=not args.quiet)
         run.save(work)
     evaluation = run.evaluation
