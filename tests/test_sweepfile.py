@@ -47,3 +47,14 @@ def test_the_command_names_the_files_keys_not_its_flags(folder):
     assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
     assert "index_base belong to a video" in r.stderr and "--" not in r.stderr
     assert not (folder / "out").exists()
+
+
+@pytest.mark.parametrize("case", ["not UTF-8", "a number as a top-level key", "a number as a video's key"])
+def test_the_command_refuses_them_in_one_line(folder, case):
+    """These ended in a UnicodeDecodeError or a TypeError traceback."""
+    name, text, message = CASES[case]
+    (folder / name).write_bytes(text)
+    r = subprocess.run([sys.executable, "-m", "replicate.cli", "sweep", name, "--out", "out"], cwd=folder,
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.startswith(f"replicate: error: {name}: ")
