@@ -339,3 +339,29 @@ def test_training_frames_must_all_be_colour_or_all_grey(clip):
     images[2] = images[2][..., 0]
     with pytest.raises(ValueError, match="a grey frame, but the first is 3-channel colour"):
         AAM().fit(images, shapes[:4])
+
+
+AAM_DAMAGES = {
+    "NaN in the update": ("update", lambda x: np.where(np.arange(x.size).reshape(x.shape) == 0, np.nan, x),
+                          "update must be finite"),
+    "triangle past the points": ("triangles", lambda x: np.where(x == x.max(), x.max() + 5, x),
+                                 "triangles must be (n, 3) indices of the"),
+    "a zero texture mode": ("texture_components", lambda x: np.vstack([np.zeros_like(x[:1]), x[1:]]),
+                            "texture_components must be unit vectors"),
+    "flat mean shape": ("mean_shape", lambda x: x.ravel(), "mean_shape must be (n_points >= 3, 2) points"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(AAM_DAMAGES))
+def test_a_damaged_appearance_model_is_refused_by_name(trained, tmp_path, case):
+    from replicate.errors import InputError
+    from replicate.io import load_model, save_model
+
+    key, damage, message = AAM_DAMAGES[case]
+    arrays, meta = load_model(trained.save(tmp_path / "aam"), "AAMFitter")
+    arrays = dict(arrays)
+    arrays[key] = damage(arrays[key])
+    path = save_model(tmp_path / "bad", "AAMFitter", arrays, meta)
+    with pytest.raises(InputError, match="^" + str(path) + ": damaged AAMFitter archive") as err:
+        AAMFitter.load(path)
+    assert message in str(err.value), err.value

@@ -128,6 +128,24 @@ class TrainingFrames:
         return self._scaled[n_pixels]
 
 
+def _check_arrays(arrays) -> None:
+    """What a fitted model's arrays satisfy (:meth:`AAM.from_arrays`); an :class:`InputError`
+    names the first that does not."""
+    for key, value in arrays.items():
+        if value.dtype.kind in "fc" and not np.isfinite(value).all():
+            raise InputError(f"{key} must be finite")
+    shape, triangles = arrays["mean_shape"], arrays["triangles"]
+    if shape.ndim != 2 or shape.shape[1] != 2 or len(shape) < 3:
+        raise InputError(f"mean_shape must be (n_points >= 3, 2) points, not of shape {shape.shape}")
+    if triangles.dtype.kind not in "iu" or triangles.ndim != 2 or triangles.shape[1] != 3 \
+            or triangles.min(initial=0) < 0 or triangles.max(initial=0) >= len(shape):
+        raise InputError(f"triangles must be (n, 3) indices of the {len(shape)} points")
+    for part in ("shape_", "texture_", "combined_"):
+        comps = arrays[part + "components"]
+        if comps.ndim != 2 or not np.allclose(np.linalg.norm(comps, axis=1), 1, atol=1e-6):
+            raise InputError(f"{part}components must be unit vectors (one is zero or scaled)")
+
+
 class AAM(RequiresFit):
     """A combined shape and texture appearance model.
 
@@ -513,7 +531,8 @@ class AAM(RequiresFit):
 
     @classmethod
     def from_arrays(cls, arrays, meta) -> "AAM":
-        """Rebuild a model from :meth:`to_arrays` output."""
+        """Rebuild a model from :meth:`to_arrays` output, refusing arrays no fitted model has."""
+        _check_arrays(arrays)
         model = cls(**{k: meta[k] for k in ("shape_variance", "texture_variance", "combined_variance",
                                              "n_pixels", "smoothing")})
         model.mean_shape_ = arrays["mean_shape"]
