@@ -13,7 +13,8 @@ Outputs never touch what they should not: ``--out`` is refused when it is empty,
 folder or a parent of it, an input or inside or around one, or an existing file or folder that
 is not an earlier result of the same command. Every output is built under a temporary name and
 swapped in whole at the end (:mod:`replicate.outputs`), so an interrupted or failed run
-(SIGINT, SIGTERM or SIGHUP; exit status 128 + the signal) leaves the earlier result as it was.
+(SIGINT, SIGTERM or SIGHUP; exit status 128 + the signal) leaves the earlier result as it was;
+a signal that arrives during the swap lets it finish, and the command says so and ends with 0.
 A bad input or setting ends with one line on standard error, naming the file or flag, and exit
 status 2; anything else is a bug and keeps its traceback.
 """
