@@ -136,10 +136,21 @@ class PCA(RequiresFit):
 
     @classmethod
     def from_arrays(cls, arrays, prefix: str = "") -> "PCA":
-        """Rebuild a fitted model from :meth:`to_arrays` output."""
+        """Rebuild a fitted model from :meth:`to_arrays` output, refusing arrays that no fit gives
+        (an :class:`InputError` names the entry, ``prefix`` included)."""
         pca = cls(n_components=None)
-        pca.mean_ = np.asarray(arrays[prefix + "mean"], float)
-        pca.components_ = np.asarray(arrays[prefix + "components"], float)
-        pca.variances_ = np.asarray(arrays[prefix + "variances"], float)
-        pca.total_variance_ = float(arrays[prefix + "total_variance"])
+        mean, comps, var = (np.asarray(arrays[prefix + k], float) for k in ("mean", "components", "variances"))
+        total = float(arrays[prefix + "total_variance"])
+        for key, value in (("mean", mean), ("components", comps), ("variances", var), ("total_variance", total)):
+            if not np.isfinite(value).all():
+                raise InputError(f"{prefix}{key} must be finite")
+        if mean.ndim != 1 or comps.ndim != 2 or comps.shape[1] != len(mean):
+            raise InputError(f"{prefix}components must have shape (n, {len(mean)}) to match {prefix}mean, "
+                             f"not {comps.shape}")
+        if not np.allclose(np.linalg.norm(comps, axis=1), 1, atol=1e-6):
+            raise InputError(f"{prefix}components must be unit vectors (one is zero or scaled)")
+        if var.shape != (len(comps),) or (var < 0).any() or total < 0:
+            raise InputError(f"{prefix}variances must be at least 0, one per component ({len(comps)}), "
+                             f"as must {prefix}total_variance")
+        pca.mean_, pca.components_, pca.variances_, pca.total_variance_ = mean, comps, var, total
         return pca

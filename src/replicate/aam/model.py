@@ -129,8 +129,8 @@ class TrainingFrames:
 
 
 def _check_arrays(arrays) -> None:
-    """What a fitted model's arrays satisfy (:meth:`AAM.from_arrays`); an :class:`InputError`
-    names the first that does not."""
+    """What a fitted model's arrays satisfy (:meth:`AAM.from_arrays`; its three PCAs check
+    their own in :meth:`PCA.from_arrays`); an :class:`InputError` names the first that does not."""
     for key, value in arrays.items():
         if value.dtype.kind in "fc" and not np.isfinite(value).all():
             raise InputError(f"{key} must be finite")
@@ -140,10 +140,6 @@ def _check_arrays(arrays) -> None:
     if triangles.dtype.kind not in "iu" or triangles.ndim != 2 or triangles.shape[1] != 3 \
             or triangles.min(initial=0) < 0 or triangles.max(initial=0) >= len(shape):
         raise InputError(f"triangles must be (n, 3) indices of the {len(shape)} points")
-    for part in ("shape_", "texture_", "combined_"):
-        comps = arrays[part + "components"]
-        if comps.ndim != 2 or not np.allclose(np.linalg.norm(comps, axis=1), 1, atol=1e-6):
-            raise InputError(f"{part}components must be unit vectors (one is zero or scaled)")
 
 
 class AAM(RequiresFit):

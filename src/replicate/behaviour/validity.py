@@ -49,15 +49,12 @@ def _group(g, k: int, n_features: int) -> None:
     p = f"group{k}_"
     _need(g.density in DENSITIES, p + "density", f"is {g.density!r}: must be one of {DENSITIES}")
     _whole(g.n_members_, p + "n_members", 1)
-    _array(g.pca_.mean_, p + "pca_mean", (n_features,))
-    comps = _array(g.pca_.components_, p + "pca_components", (None, n_features))
-    m = len(comps)
-    _need(np.allclose(np.linalg.norm(comps, axis=1), 1, atol=1e-6), p + "pca_components",
-          "must be unit vectors (one is zero or scaled)")
-    _array(g.pca_.variances_, p + "pca_variances", (m,), low=0)
-    _number(g.pca_.total_variance_, p + "pca_total_variance", 0)
+    # the PCA's own arrays are checked where every PCA is loaded (PCA.from_arrays)
+    _need(len(g.pca_.mean_) == n_features, p + "pca_mean",
+          f"must hold {n_features} values (the points and timings of a piece), not {len(g.pca_.mean_)}")
+    m = len(g.pca_.components_)
     _array(g.b_mean_, p + "b_mean", (m,))
-    _need(len(g.b_var_) in (0, m) and (len(g.b_var_) == m or g.n_members_ == 1), p + "b_var",
+    _need(len(g.b_var_) == m or (len(g.b_var_) == 0 and g.n_members_ == 1), p + "b_var",
           f"must hold one variance per mode ({m})")
     _array(g.b_var_, p + "b_var", (len(g.b_var_),), low=0)
     _array(g.b_members_, p + "b_members", (None, len(g.b_var_)))
@@ -116,10 +113,8 @@ def check_model(model) -> None:
     for k, g in enumerate(model.groups_):
         _group(g, k, n_samples * (d + 1))
     _vlmm(model.vlmm_, K)
+    # AR2Process itself checks the residual's shapes and values against its d-dimensional mean
     r = model.residual_
     if r is not None:
-        for name in ("A1", "A2", "B0"):
-            _array(getattr(r, name), f"residual_{name}", (d, d))
+        _need(r.dim == d, "residual_A1", f"must be of the model's d={d} dimensions, not {r.dim}")
         _need(r.is_stable(), "residual_A1", "and residual_A2 must make a stable process")
-        if r.innovations is not None:
-            _array(r.innovations, "residual_innovations", (None, d))
