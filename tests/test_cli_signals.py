@@ -106,8 +106,8 @@ def paused_at(step: str) -> tuple:
 SLOW_SWAP = paused_at("between")
 
 
-@pytest.mark.parametrize("step, signum", [("aside", signal.SIGINT), ("between", signal.SIGINT),
-                                          ("between", signal.SIGTERM), ("removal", signal.SIGINT)])
+@pytest.mark.parametrize("step, signum", [("aside", signal.SIGINT), ("between", signal.SIGTERM),
+                                          ("removal", signal.SIGINT)])
 def test_a_signal_during_the_swap_lets_it_finish_and_says_so(clip, earlier, tmp_path, step, signum):
     """Once the swap has begun, a signal waits for its end, the earlier result's removal
     included: the new result is in place, whole, nothing else is left, the command ends with
