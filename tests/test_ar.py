@@ -5,9 +5,7 @@ import functools
 import numpy as np
 import pytest
 
-from scipy.stats import kurtosis
-
-from replicate.ar import AR2Process, fit_ar2, standardised_residuals
+from replicate.ar import AR2Process, fit_ar2
 
 A1 = np.array([[0.5, 0.1, 0.0], [-0.2, 0.6, 0.1], [0.0, 0.1, 0.4]])
 A2 = np.array([[0.2, 0.0, 0.05], [0.1, -0.1, 0.0], [0.0, 0.05, 0.3]])
@@ -190,57 +188,3 @@ def test_process_bad_input():
         proc.simulate(1)
     with pytest.raises(ValueError, match=r"\(2, 3\)"):
         proc.simulate(10, initial=np.zeros(3))
-    with pytest.raises(ValueError, match=r"innovations must be an \(m, 3\) array"):
-        AR2Process(MEAN, A1, A2, B0, innovations=np.zeros((5, 2)))
-    with pytest.raises(ValueError, match="innovations contains NaN"):
-        AR2Process(MEAN, A1, A2, B0, innovations=np.full((5, 3), np.nan))
-    with pytest.raises(ValueError, match="3 dimensions, the process 2"):
-        standardised_residuals(AR2Process(MEAN[:2], A1[:2, :2], A2[:2, :2], B0[:2, :2]), long_run()[:50])
-
-
-def test_standardised_residuals_are_the_fits_whitened_residuals():
-    """Centred and whitened by ``B0``, the fit's own one-step residuals: zero mean and, since
-    ``B0`` is their covariance root, identity covariance; ``B0 w`` gives them back."""
-    Y = long_run()[:3000]
-    fit = fit_ar2(Y, lengths=[1000, 2000])
-    w = standardised_residuals(fit, Y, lengths=[1000, 2000])
-    assert w.shape == (3000 - 4, 3)
-    np.testing.assert_allclose(w.mean(axis=0), 0, atol=1e-12)
-    np.testing.assert_allclose(np.cov(w.T, bias=True), np.eye(3), atol=1e-3)
-    target, Z = lagged(Y, [1000, 2000])
-    resid = target - Z @ np.hstack([fit.A2, fit.A1]).T
-    np.testing.assert_allclose(w @ fit.B0.T, resid - resid.mean(axis=0), atol=1e-9)
-
-
-def test_residual_bootstrap_keeps_heavy_tailed_innovations():
-    """A process driven by Student-t noise (kurtosis 6): simulated from its fit with the fit's
-    standardised residuals it keeps that kurtosis, and its coefficients; with normal
-    innovations of the same covariance its one-step residuals have kurtosis near 0."""
-    rng = np.random.default_rng(3)
-    t = rng.standard_t(5, size=(N, 3)) / np.sqrt(5 / 3)
-    heavy = AR2Process(MEAN, A1, A2, B0, innovations=t)
-    Y = heavy.simulate(N, rng=4)
-    fit = fit_ar2(Y)
-    boot = AR2Process(fit.mean, fit.A1, fit.A2, fit.B0, innovations=standardised_residuals(fit, Y))
-    refit = fit_ar2(boot.simulate(N, rng=5))
-    np.testing.assert_allclose(refit.A1, A1, atol=0.05)
-    np.testing.assert_allclose(refit.residual_cov, fit.residual_cov, rtol=0.1, atol=0.02)
-    for process, low, high in ((boot, 3, 12), (AR2Process(fit.mean, fit.A1, fit.A2, fit.B0), -0.3, 0.3)):
-        X = process.simulate(N, rng=6)
-        k = kurtosis(standardised_residuals(fit_ar2(X), X), axis=0)
-        assert ((k > low) & (k < high)).all(), k
-
-
-def test_innovations_are_drawn_from_the_rows_given(tmp_path):
-    """Every simulated step's noise is ``B0`` times one of the given rows, and the rows survive
-    a save and load."""
-    rows = np.array([[1.0, 0.0, -1.0], [-1.0, 0.5, 1.0], [0.0, -0.5, 0.0]])
-    proc = AR2Process(MEAN, A1, A2, B0, innovations=rows)
-    Y = proc.simulate(200, rng=2)
-    x = Y - MEAN
-    w = np.linalg.solve(B0, (x[2:] - x[1:-1] @ A1.T - x[:-2] @ A2.T).T).T
-    assert np.abs(w[:, None, :] - rows[None]).max(axis=2).min(axis=1).max() < 1e-9
-    proc.save(tmp_path / "boot")
-    back = AR2Process.load(tmp_path / "boot")
-    np.testing.assert_array_equal(back.innovations, rows)
-    np.testing.assert_array_equal(back.simulate(50, rng=3), proc.simulate(50, rng=3))

@@ -7,7 +7,7 @@ import pytest
 
 from replicate.ar import fit_ar2
 from replicate.behaviour import BehaviourModel
-from replicate.behaviour.model import RESIDUAL_INNOVATIONS, SMOOTH_FRAMES
+from replicate.behaviour.model import SMOOTH_FRAMES
 from replicate.compare import compare
 from replicate.errors import NotFittedError
 from replicate.measures import high_frequency_ratio
@@ -75,6 +75,12 @@ def true_actions(model, actions):
     return out
 
 
+def path_fraction(piece):
+    """How far along its path each frame of a piece is, from 0 to 1."""
+    steps = np.linalg.norm(np.diff(piece, axis=0), axis=1)
+    return np.r_[0, np.cumsum(steps)] / steps.sum()
+
+
 def junction_steps(Y, labels):
     """Frame-to-frame steps at label changes (junctions) and elsewhere."""
     step = np.linalg.norm(np.diff(Y, axis=0), axis=1)
@@ -94,7 +100,7 @@ def model(source):
 
 @pytest.fixture(scope="module")
 def plain_model(source):
-    """Without the residual process: generated pieces are their groups' draws plus the junction
+    """Without the residual: generated pieces are their groups' draws plus the junction
     correction, nothing else."""
     return BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS, residual_process=False).fit(source[0], FPS)
 
@@ -133,7 +139,7 @@ def test_samples_score_like_the_source_and_better_than_ar2(model, source):
     independent, _ = behaviour_source(len(Y), seed=1)
     ar = fit_ar2(Y).simulate(len(Y), rng=1)
     ours, theirs, baseline = (compare(Y, X) for X in (generated, independent, ar))
-    # measured over 5 seeds without the residual process: position 0.96 (ours), 0.99 (source),
+    # measured over 5 seeds without the residual: position 0.96 (ours), 0.99 (source),
     # 0.36 (AR); speed 0.84-0.85, 0.95, 0.63, each group's PCA dropping the frame noise; with it
     # (seeds 1-3) position 0.96, speed 0.93
     assert ours["position"].mu > theirs["position"].mu - 0.15
@@ -142,38 +148,50 @@ def test_samples_score_like_the_source_and_better_than_ar2(model, source):
     assert ours["speed"].mu > baseline["speed"].mu + 0.1
 
 
-def test_the_residual_process_restores_the_frame_noise(model, plain_model, source):
+def test_the_residual_restores_the_frame_noise(model, plain_model, source):
     """The source's frames carry white noise (0.03 in every parameter) that the groups' kept
-    modes drop: without the residual process the generated trajectory is far smoother than the
-    data; with it, it shakes as much, and its speeds are distributed as the data's."""
+    modes drop: without the residual the generated trajectory is far smoother than the data;
+    with it, it shakes as much, and its speeds are distributed as the data's."""
     Y = source[0]
-    ar = model.residual_
-    assert ar is not None and ar.is_stable()
-    np.testing.assert_array_equal(ar.mean, 0)
-    # the misfit is the noise plus the little the modes miss of the moves (measured: 0.029-0.040)
-    sd = np.sqrt(np.diag(ar.stationary_covariance()))
+    # one misfit series per group, a frame for each of its pieces' frames but the last
+    assert len(model.residuals_) == model.n_groups_
+    sizes = np.diff(model.pieces_, axis=1)[:, 0]
+    assert [len(r) for r in model.residuals_] == [sizes[model.labels_ == k].sum() for k in range(model.n_groups_)]
+    # the misfit is the noise plus the little the modes miss of the moves (measured: 0.030-0.033)
+    sd = np.concatenate(model.residuals_).std(axis=0)
     assert np.all((sd > 0.8 * 0.03) & (sd < 1.5 * 0.03))
-    # its innovations are the misfits' own, standardised, at most RESIDUAL_INNOVATIONS of them
-    w = ar.innovations
-    assert 100 < len(w) <= RESIDUAL_INNOVATIONS and w.shape[1] == model.d_
-    np.testing.assert_allclose(np.cov(w.T), np.eye(model.d_), atol=0.2)
     with_noise, _ = model.sample(len(Y), rng=1)
     smooth, _ = plain_model.sample(len(Y), rng=1)
-    # measured on seeds 1-3: 0.86-0.91 with the residual process, 0.40-0.46 without it; speed
+    # measured on seeds 1-3: 0.86-0.91 with the residual, 0.40-0.46 without it; speed
     # overlap 0.93 against 0.82 (an independent sample of the source: 0.95)
     assert 0.7 < high_frequency_ratio(with_noise, Y, FPS) < 1.3
     assert high_frequency_ratio(smooth, Y, FPS) < 0.6
     assert compare(Y, with_noise)["speed"].mu > compare(Y, smooth)["speed"].mu + 0.05
 
 
-def test_no_residuals_means_no_residual_process(model, plain_model):
-    """junction="none" is equation 2 with R = 0: the same trajectory with or without the process."""
+def test_each_piece_takes_a_stretch_of_its_groups_misfits(model):
+    """The residual added to a generated piece is as many consecutive frames of its group's
+    misfit series (taken as a loop) as the piece has, from some start."""
+    on = model.sample_junctions(800, rng=3, junctions=("smooth",), residual=True)["smooth"]
+    off = model.sample_junctions(800, rng=3, junctions=("smooth",), residual=False)["smooth"][0]
+    Y, labels, starts = on
+    added = Y - off
+    for a, b in zip(starts, np.r_[starts[1:], len(Y)]):
+        bank = model.residuals_[labels[a]]
+        # the start: where the bank's frame matches the piece's first residual frame
+        first = np.flatnonzero(np.abs(bank - added[a]).max(axis=1) < 1e-12)
+        assert any(np.allclose(added[a:b], bank[(f + np.arange(b - a)) % len(bank)], rtol=0, atol=1e-12)
+                   for f in first)
+
+
+def test_no_residuals_means_no_misfits(model, plain_model):
+    """junction="none" is equation 2 with R = 0: the same trajectory with or without the misfits."""
     np.testing.assert_array_equal(model.sample_pieces(500, rng=2, junction="none")[0],
                                   plain_model.sample_pieces(500, rng=2, junction="none")[0])
 
 
 def test_one_draw_joined_several_ways_is_each_junction_alone(model):
-    """sample_junctions draws the pieces and the residual process once: each junction's output
+    """sample_junctions draws the pieces and their residuals once: each junction's output
     is exactly sample_pieces' with the same seed; "condition" draws its own pieces, alone."""
     joined = model.sample_junctions(700, rng=6, junctions=("smooth", "linear", "none"))
     for junction, (Y, labels, starts) in joined.items():
@@ -187,7 +205,7 @@ def test_one_draw_joined_several_ways_is_each_junction_alone(model):
 
 
 def test_the_parts_of_a_generated_trajectory_add_up(model):
-    """With the same seed, the residual process is one series, added with any junction or none:
+    """With the same seed, the residual is drawn once, and added with any junction or none:
     pieces as drawn, junction corrections and residual can each be measured alone."""
     kw = dict(rng=6, junctions=("smooth", "none"))
     on, off, default = (model.sample_junctions(700, residual=r, **kw) for r in (True, False, None))
@@ -203,8 +221,8 @@ def test_the_parts_of_a_generated_trajectory_add_up(model):
 @pytest.mark.parametrize("junction, reach", [("linear", 1.0), ("early", 0.5)])
 def test_residual_models_are_exact(plain_model, junction, reach):
     """The same seed makes the same pieces with and without residuals; on each piece their
-    difference is w_i * e, w falling linearly from 1 at its first frame to 0 at its (dropped)
-    last one (the paper's), or to 0 half-way through it ("early")."""
+    difference is w_i * e, w falling linearly along the piece's path from 1 at its first frame
+    to 0 at its (dropped) last one (the paper's), or to 0 half-way along it ("early")."""
     model = plain_model
     with_res, labels, starts = model.sample_pieces(2000, rng=4, junction=junction)
     without, labels2, starts2 = model.sample_pieces(2000, rng=4, junction="none")
@@ -213,22 +231,23 @@ def test_residual_models_are_exact(plain_model, junction, reach):
     diff = with_res - without
     np.testing.assert_array_equal(diff[:starts[1]], 0)                 # the first piece is kept
     for a, b in zip(starts[1:-1], starts[2:]):
-        w = np.clip(1 - np.arange(b - a) / (reach * (b - a)), 0, None)
+        # the drawn piece ends where the next one starts: no correction moves a piece's end
+        w = np.clip(1 - path_fraction(np.vstack([without[a:b], with_res[b]]))[:-1] / reach, 0, None)
         np.testing.assert_allclose(diff[a:b], np.outer(w, diff[a]), atol=1e-9)
 
 
 def test_smooth_junctions_keep_the_position_and_the_velocity(plain_model):
     """"smooth": each piece starts at the previous one's end, and both pieces bend to the mean
-    of their steps at the junction: the new piece by the cubic Hermite blend of the gap over its
-    first half and of its velocity change over its first SMOOTH_FRAMES frames, the previous one
+    of their steps at the junction: the new piece by the cubic Hermite blend of the gap over the
+    first half of its path and of its velocity change over its first SMOOTH_FRAMES frames, the previous one
     by the mirrored velocity term over its last frames; the middle of each piece is as drawn."""
     model = plain_model
     smooth, _, starts = model.sample_pieces(2000, rng=4, junction="smooth")
     raw, _, starts2 = model.sample_pieces(2000, rng=4, junction="none")
     np.testing.assert_array_equal(starts, starts2)
 
-    def hermite(n):
-        u = np.clip(2 * np.arange(n) / (n - 1), 0, 1)
+    def hermite(piece):
+        n, u = len(piece), np.clip(2 * path_fraction(piece), 0, 1)
         w = min(SMOOTH_FRAMES, (n - 1) / 2)
         v = np.clip(np.arange(n) / w, 0, 1)
         return 2 * u ** 3 - 3 * u ** 2 + 1, w * (v ** 3 - 2 * v ** 2 + v)
@@ -238,13 +257,13 @@ def test_smooth_junctions_keep_the_position_and_the_velocity(plain_model):
     mean_step = lambda k: ((drawn(k - 1)[-1] - drawn(k - 1)[-2]) + (raw[starts[k] + 1] - raw[starts[k]])) / 2
     for k in range(len(starts) - 2):
         piece = drawn(k)
-        h00, h10 = hermite(len(piece))
+        h00, h10 = hermite(piece)
         expected = piece + np.outer(h10[::-1], (piece[-1] - piece[-2]) - mean_step(k + 1))
         if k:
             first = raw[starts[k] + 1] - raw[starts[k]]
             expected += np.outer(h00, smooth[starts[k]] - raw[starts[k]]) + np.outer(h10, mean_step(k) - first)
         np.testing.assert_allclose(smooth[starts[k]:starts[k + 1] + 1], expected, atol=1e-9)
-        middle = slice(starts[k] + (len(piece) - 1) // 2 + 1, starts[k + 1] - SMOOTH_FRAMES)
+        middle = starts[k] + np.flatnonzero(path_fraction(piece)[:-SMOOTH_FRAMES - 1] >= 0.5)
         np.testing.assert_allclose(smooth[middle], raw[middle], atol=1e-12)
 
 
@@ -297,7 +316,8 @@ def test_determinism_and_save_load(model, tmp_path):
         np.testing.assert_array_equal(lc, ld)
     np.testing.assert_array_equal(loaded.segmentation_.nodes, model.segmentation_.nodes)
     assert loaded.vlmm_.to_text() == model.vlmm_.to_text()
-    np.testing.assert_array_equal(loaded.residual_.innovations, model.residual_.innovations)
+    for a, b in zip(loaded.residuals_, model.residuals_, strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_no_piece_or_context_crosses_a_sequence_boundary(source):

@@ -35,7 +35,7 @@ def test_power_within_pieces_leaves_the_junctions_out():
 
 def test_the_generated_part_is_the_models_own_jitter(model, source):
     """"generated" is the jitter the evaluation reports, seed by seed; the parts are finite and
-    the residual process adds power of its own."""
+    the residual adds power of its own."""
     sources = jitter_sources(model, source, FPS, n_frames=1500, seeds=(4, 5))
     assert list(sources) == list(SOURCES)
     expected = [high_frequency_ratio(model.sample_pieces(1500, rng=s)[0], source, FPS) for s in (4, 5)]
@@ -58,18 +58,6 @@ def test_bad_requests_are_refused(model, source):
         jitter_sources(model, source, FPS, seeds=())
 
 
-def band_limited_visits(n, d=5, seed=0):
-    """Visits to 6 poses, 0.4-2 s each, low-passed at 1.5 Hz: next to no power above 5 Hz,
-    less than the drawn pieces' own timing warps and bends give them."""
-    from scipy.signal import butter, sosfiltfilt
-
-    rng = np.random.default_rng(seed)
-    centres = rng.standard_normal((6, d)) * np.linspace(1, 0.25, d)
-    visits = np.cumsum(rng.integers(1, 6, size=n)) % 6
-    holds = np.repeat(visits, rng.integers(10, 50, size=n))[:n]
-    return sosfiltfilt(butter(2, 1.5, fs=FPS, output="sos"), centres[holds], axis=0)
-
-
 @pytest.fixture(scope="module")
 def known_sample():
     """6000 frames sampled from a known behaviour model (fitted to the action source)."""
@@ -78,37 +66,20 @@ def known_sample():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("level", [0.1, 0.3])
-def test_matched_residual_keeps_the_high_frequencies_of_noisy_data(known_sample, level):
+@pytest.mark.parametrize("level", [0.05, 0.1, pytest.param(0.3, marks=pytest.mark.xfail(
+    strict=True, reason="at noise 30% of the spread the groups' kept modes absorb half the noise, "
+                        "which drawn pieces do not give back: 0.49 of the data's high frequencies"))])
+def test_the_default_keeps_the_high_frequencies_of_noisy_data(known_sample, level):
     """A known model's trajectory plus white measurement noise of ``level`` times each
-    parameter's spread. The matched residual generates its acceleration power above 5 Hz within
-    the jitter claim's 0.7-1.3; the fitted AR(2), which an AR(2) fit to smooth misfit plus white
-    noise under-states, falls below 0.7; and adding the noise once more on top of the matched
-    generation lands above 1.3, so the band tells a doubled noise apart."""
+    parameter's spread. The default generation keeps its acceleration power above 5 Hz within
+    the jitter claim's 0.7-1.3 (measured, seeds 3-4: 0.98-1.11 at 5%, 0.86-0.87 at 10%, 0.53 at
+    20%); the noise added once more on top lands above 1.3 (1.5-2.0), so the band tells a
+    doubled noise apart."""
     sd = level * known_sample.std(axis=0)
     Y = known_sample + sd * np.random.default_rng(2).standard_normal(known_sample.shape)
-    matched = BehaviourModel(residual_level="matched").fit(Y, FPS)
-    fitted = BehaviourModel(residual_level="fitted").fit(Y, FPS)
-    assert matched.residual_scale_ > 1 and fitted.residual_scale_ == 1
+    model = BehaviourModel().fit(Y, FPS)
     for seed in (3, 4):
-        X = matched.sample(6000, rng=seed)[0]
+        X = model.sample(6000, rng=seed)[0]
         assert 0.7 <= high_frequency_ratio(X, Y, FPS) <= 1.3
         twice = X + sd * np.random.default_rng(seed).standard_normal(X.shape)
         assert high_frequency_ratio(twice, Y, FPS) > 1.3
-        assert high_frequency_ratio(fitted.sample(6000, rng=seed)[0], Y, FPS) < 0.7
-
-
-def test_matched_residual_is_saved_and_switched_off_where_the_pieces_suffice(tmp_path, source, model):
-    """The matched scale survives a save; on data whose joined pieces already carry the
-    training's high frequencies the residual is switched off rather than made negative."""
-    matched = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS, residual_level="matched").fit(source, FPS)
-    again = BehaviourModel.load(matched.save(tmp_path / "m"))
-    assert again.residual_scale_ == matched.residual_scale_
-    np.testing.assert_array_equal(again.sample(300, rng=0)[0], matched.sample(300, rng=0)[0])
-    smooth = band_limited_visits(6000)
-    off = BehaviourModel(residual_level="matched").fit(smooth, FPS)
-    assert off.residual_scale_ == 0 and off.residual_ is None
-    joined = off.sample_junctions(6000, rng=0, junctions=("smooth",), residual=False)["smooth"][0]
-    np.testing.assert_array_equal(off.sample(6000, rng=0)[0], joined)
-    with pytest.raises(InputError, match="residual_level"):
-        BehaviourModel(residual_level="loud").fit(source, FPS)

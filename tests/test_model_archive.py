@@ -20,7 +20,7 @@ from test_behaviour_model import FPS, N_NEIGHBOURS, behaviour_source
 @pytest.fixture(scope="module")
 def archive(tmp_path_factory):
     model = BehaviourModel(n_groups=4, n_neighbours=N_NEIGHBOURS).fit(behaviour_source(1500, seed=2)[0], FPS)
-    assert model.residual_ is not None and max(map(len, model.vlmm_.contexts_)) >= 1
+    assert model.residuals_ is not None and max(map(len, model.vlmm_.contexts_)) >= 1
     return model.save(tmp_path_factory.mktemp("model") / "model")
 
 
@@ -71,7 +71,12 @@ DAMAGES = {
     "label out of range": (_set("labels", lambda x: np.r_[4, x[1:]]), "labels must be group numbers below 4"),
     "label lengths that do not add up": (_set("label_lengths", lambda x: x + 1), "label_lengths must add up"),
     "negative piece length": (_set("pieces", lambda x: x[:, ::-1]), "pieces must each end after they start"),
-    "residual of another shape": (_set("residual_B0", lambda x: x[:-1]), "residual_B0 must have shape"),
+    "residual of another width": (_set("residuals", lambda x: x[:, :-1]), "residuals must have shape"),
+    "NaN in the residual": (_set("residuals", _nan), "residuals must be finite"),
+    "residual lengths that do not add up": (_set("residual_lengths", lambda x: x + 1),
+                                            "residual_lengths must be whole numbers of at least 1 adding up"),
+    "a residual per group missing": (_set("residual_lengths", lambda x: np.r_[x[:-2], x[-2:].sum()]),
+                                     "residual_lengths must hold one length per group"),
     "negative VLMM context": (_context, "vlmm.contexts holds [-1]"),
     "negative VLMM depth": (_meta("vlmm", "max_depth", value=lambda x: -1), "vlmm.max_depth is -1"),
     "string VLMM depth": (_meta("vlmm", "max_depth", value=lambda x: "4"), "vlmm.max_depth is '4'"),
@@ -126,8 +131,6 @@ TRAJECTORY_DAMAGES = {
 AR2_DAMAGES = {
     "A1 of another shape": (lambda a, m: a.update(A1=a["A1"][:1]), "A1 must have shape (2, 2)"),
     "NaN in B0": (lambda a, m: a.update(B0=_nan(a["B0"])), "B0 contains NaN"),
-    "innovations of another width": (lambda a, m: a.update(innovations=np.zeros((5, 3))),
-                                     "innovations must be an (m, 2) array"),
 }
 
 
@@ -148,7 +151,7 @@ def test_a_damaged_trajectory_is_refused_by_name(tmp_path, case):
 def test_a_damaged_ar2_process_is_refused_by_name(tmp_path, case):
     from replicate.ar import AR2Process
 
-    good = AR2Process(np.zeros(2), 0.5 * np.eye(2), 0.1 * np.eye(2), np.eye(2), innovations=np.eye(2))
+    good = AR2Process(np.zeros(2), 0.5 * np.eye(2), 0.1 * np.eye(2), np.eye(2))
     arrays, meta = good.to_arrays()
     damage, message = AR2_DAMAGES[case]
     damage(arrays, meta)

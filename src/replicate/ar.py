@@ -16,7 +16,7 @@ from ._checks import as_trajectory, position_in_sequence, sequence_lengths
 from .errors import InputError
 from .io import read_model, save_model
 
-__all__ = ["AR2Process", "fit_ar2", "standardised_residuals"]
+__all__ = ["AR2Process", "fit_ar2"]
 
 _KIND = "AR2Process"
 
@@ -30,8 +30,7 @@ def _symmetric_sqrt(C: np.ndarray) -> np.ndarray:
 class AR2Process:
     """A second-order vector autoregressive process (paper equation 3).
 
-    ``y_k - mean = A2 (y_{k-2} - mean) + A1 (y_{k-1} - mean) + B0 w_k``, with ``w_k ~ N(0, I)``,
-    or drawn from the rows of ``innovations`` where given.
+    ``y_k - mean = A2 (y_{k-2} - mean) + A1 (y_{k-1} - mean) + B0 w_k``, with ``w_k ~ N(0, I)``.
 
     Parameters
     ----------
@@ -45,10 +44,6 @@ class AR2Process:
         transitions); set by :func:`fit_ar2`, None for a hand-built process.
     n_frames, n_transitions : int, optional
         Frames and transitions (frames with two predecessors in the same sequence) the fit used.
-    innovations : (m, d) ndarray, optional
-        Standardised innovations (zero mean, identity covariance) to draw ``w_k`` from, with
-        replacement, instead of the normal distribution: the residual bootstrap, which keeps the
-        heavy tails of measured noise (:func:`standardised_residuals`).
 
     References
     ----------
@@ -56,7 +51,7 @@ class AR2Process:
     """
 
     def __init__(self, mean, A1, A2, B0, *, residual_cov=None, n_frames: int | None = None,
-                 n_transitions: int | None = None, innovations=None):
+                 n_transitions: int | None = None):
         mean = np.asarray(mean, dtype=float)
         if mean.ndim != 1 or len(mean) == 0:
             raise InputError(f"mean must be a non-empty (d,) vector, got shape {mean.shape}")
@@ -74,13 +69,6 @@ class AR2Process:
                 raise InputError(f"{key} contains NaN or infinity")
         self.mean, self.A1, self.A2, self.B0 = mean, mats["A1"], mats["A2"], mats["B0"]
         self.residual_cov = mats.get("residual_cov")
-        if innovations is not None:
-            innovations = np.asarray(innovations, dtype=float)
-            if innovations.ndim != 2 or innovations.shape[1] != d or len(innovations) < 2:
-                raise InputError(f"innovations must be an (m, {d}) array of m >= 2 rows, got shape {innovations.shape}")
-            if not np.isfinite(innovations).all():
-                raise InputError("innovations contains NaN or infinity")
-        self.innovations = innovations
         # plain ints, so that save() can write them to JSON
         self.n_frames = None if n_frames is None else int(n_frames)
         self.n_transitions = None if n_transitions is None else int(n_transitions)
@@ -139,9 +127,7 @@ class AR2Process:
         rng = np.random.default_rng(rng)
         x = np.empty((n, d))
         x[:2] = initial - self.mean
-        w = (rng.standard_normal((n - 2, d)) if self.innovations is None
-             else self.innovations[rng.integers(len(self.innovations), size=n - 2)])
-        x[2:] = w @ self.B0.T
+        x[2:] = rng.standard_normal((n - 2, d)) @ self.B0.T
         # [x_{k-2}, x_{k-1}] flattened times G gives A2 x_{k-2} + A1 x_{k-1}: one mat-vec per step
         G = np.vstack([self.A2.T, self.A1.T])
         flat = x.reshape(-1)
@@ -174,16 +160,13 @@ class AR2Process:
         arrays = {"mean": self.mean, "A1": self.A1, "A2": self.A2, "B0": self.B0}
         if self.residual_cov is not None:
             arrays["residual_cov"] = self.residual_cov
-        if self.innovations is not None:
-            arrays["innovations"] = self.innovations
         return arrays, {"n_frames": self.n_frames, "n_transitions": self.n_transitions}
 
     @classmethod
     def from_arrays(cls, arrays: dict, meta: dict) -> "AR2Process":
         """The process of :meth:`to_arrays`' ``(arrays, meta)``."""
         return cls(arrays["mean"], arrays["A1"], arrays["A2"], arrays["B0"], residual_cov=arrays.get("residual_cov"),
-                   n_frames=meta.get("n_frames"), n_transitions=meta.get("n_transitions"),
-                   innovations=arrays.get("innovations"))
+                   n_frames=meta.get("n_frames"), n_transitions=meta.get("n_transitions"))
 
     def save(self, path: str | os.PathLike):
         """Save as one ``path.npz`` archive (see :func:`replicate.io.save_model`); returns its path."""
@@ -263,30 +246,3 @@ def fit_ar2(Y, lengths=None) -> AR2Process:
     return AR2Process(mean, coef[:, d:], coef[:, :d], _symmetric_sqrt(C), residual_cov=C,
                       n_frames=n, n_transitions=len(k))
 
-
-def standardised_residuals(process: AR2Process, Y, lengths=None) -> np.ndarray:
-    """The one-step residuals of ``Y`` under ``process``, centred and whitened by ``B0``.
-
-    Parameters
-    ----------
-    process : AR2Process
-        Typically :func:`fit_ar2` of the same ``Y``, whose ``B0`` is the residuals' covariance
-        root, so that the rows have identity covariance.
-    Y : (n_frames, d) ndarray
-    lengths : sequence of int, optional
-        As in :func:`fit_ar2`.
-
-    Returns
-    -------
-    (n_transitions, d) ndarray
-        ``w_k = B0⁻¹ (x_k - A1 x_{k-1} - A2 x_{k-2} - r̄)``, ``x = y - mean`` and ``r̄`` the
-        residuals' mean, for every frame with two predecessors in its own sequence: the
-        ``innovations`` of a residual bootstrap (:class:`AR2Process`).
-    """
-    Y = as_trajectory(Y, "Y", min_frames=1)
-    if Y.shape[1] != process.dim:
-        raise InputError(f"Y has {Y.shape[1]} dimensions, the process {process.dim}")
-    k = np.flatnonzero(position_in_sequence(sequence_lengths(lengths, len(Y), "lengths", min_length=3)) >= 2)
-    x = Y - process.mean
-    r = x[k] - x[k - 1] @ process.A1.T - x[k - 2] @ process.A2.T
-    return np.linalg.solve(process.B0, (r - r.mean(axis=0)).T).T

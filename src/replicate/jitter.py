@@ -2,8 +2,8 @@
 
 Our model's trajectory is the sum of three parts drawn from one seed
 (:meth:`replicate.behaviour.BehaviourModel.sample_junctions`): the pieces as their groups draw
-them, laid end to end; the junction corrections that join them; and the residual process run
-over the whole trajectory. :func:`jitter_sources` measures the acceleration power above 5 Hz of
+them, laid end to end; the junction corrections that join them; and the residual, each piece's
+stretch of its group's misfits. :func:`jitter_sources` measures the acceleration power above 5 Hz of
 each, against the training trajectory's (:func:`replicate.measures.acceleration_power`), so
 that shaking the data do not have can be traced to its part.
 """
@@ -47,7 +47,7 @@ def jitter_sources(model: BehaviourModel, Y: np.ndarray, fps: float, *, n_frames
         ``{source: (mean, standard error over seeds)}`` for every source of :data:`SOURCES`:
         ``"pieces"`` within pieces only (the accelerations across a junction left out),
         ``"junctions"`` the corrections alone, ``"pieces + junctions"`` the joined pieces,
-        ``"residual"`` the residual process alone, ``"generated"`` all three (the model's output).
+        ``"residual"`` the residual alone, ``"generated"`` all three (the model's output).
         Ratios: 1 is the training's own power.
     """
     if not seeds:

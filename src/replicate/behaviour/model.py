@@ -7,11 +7,10 @@ import os
 
 import numpy as np
 
-from ..ar import AR2Process, fit_ar2, standardised_residuals
 from .._checks import RequiresFit, as_trajectory, check_fitted, check_fps, sequence_lengths
 from ..errors import InputError
 from ..io import read_model, save_model
-from ..measures import acceleration_power, spread
+from ..measures import spread
 from .groups import DENSITIES, GroupModel, split_vector
 from .clustering import GroupingResult, group_subtrajectories
 from .segmentation import Segmentation, segment
@@ -42,18 +41,6 @@ SMOOTH_FRAMES = 4
 #: Members a group needs, and the level at which Shapiro-Wilk must reject normal durations, for
 #: its pieces to take their durations from the members (:func:`default_group_density`).
 DURATION_TEST_MEMBERS, DURATION_TEST_LEVEL = 8, 0.01
-#: Frames the residual process runs before its output is used, to forget its zero start.
-RESIDUAL_BURN_IN = 100
-#: Most standardised misfit innovations the residual process keeps to draw from (evenly spread).
-RESIDUAL_INNOVATIONS = 2000
-#: Seed and least length of the sample that :meth:`BehaviourModel.fit` measures the joined pieces'
-#: high-frequency power on, to set the residual process's level (``residual_level="matched"``).
-MATCH_SEED, MATCH_FRAMES = 0, 5000
-#: Frequency (Hz) above which the residual's level matches the data's acceleration power: the
-#: jitter claim's 5 Hz, or a fifth of the frame rate for videos slower than 25 fps.
-MATCH_ABOVE = 5.0
-#: How the residual process's level is set (see :class:`BehaviourModel`).
-RESIDUAL_LEVELS = ("matched", "fitted")
 #: The paper's fixed settings, the raw timings of its sub-trajectory vectors, its Gaussian groups, and
 #: generated timings made monotone by their running maximum.
 PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0, "group_density": "gaussian",
@@ -170,11 +157,18 @@ def _velocity_weights(n: int) -> np.ndarray:
     return w * (v ** 3 - 2 * v ** 2 + v)
 
 
-def _junction_correction(junction: str, n: int, gap: np.ndarray, dv: np.ndarray) -> np.ndarray:
-    """The ``(n, d)`` correction that makes a piece of ``n >= 2`` frames start ``gap`` away from
-    its first frame (and, for ``"smooth"``, with its first step changed by ``dv``); see
+def _path_fraction(piece: np.ndarray) -> np.ndarray:
+    """How far along its path each frame of an ``(n, d)`` piece is: 0 at its first frame, 1 at
+    its last (in time, for a piece that does not move)."""
+    c = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(piece, axis=0), axis=1))]
+    return c / c[-1] if c[-1] > 0 else np.linspace(0.0, 1.0, len(piece))
+
+
+def _junction_correction(junction: str, piece: np.ndarray, gap: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """The ``(n, d)`` correction that makes a ``piece`` of ``n >= 2`` frames start ``gap`` away
+    from its first frame (and, for ``"smooth"``, with its first step changed by ``dv``); see
     :meth:`BehaviourModel.sample_pieces`."""
-    t = np.linspace(0.0, 1.0, n)
+    n, t = len(piece), _path_fraction(piece)
     if junction == "linear":
         return (1 - t)[:, None] * gap
     u = np.clip(2 * t, 0, 1)
@@ -227,28 +221,20 @@ class BehaviourModel(RequiresFit):
         The VLMM's ``L``, ``P_min``, ``ε``, ``D`` and ``γ_min``; defaults and their reasons in
         :class:`replicate.behaviour.vlmm.VLMM` (4, 0.01, 0.01, "matusita", 0).
     residual_process : bool, default True
-        Generate the residual ``R`` of equation 2 that the groups' kept modes do not model:
-        the members' frame-by-frame misfit, learned as one AR(2) process (:attr:`residual_`)
-        and added to generated trajectories. The group PCA keeps 95% of each group's variance;
-        the 5% it drops is mostly the frame-to-frame detail of the recording (tracking noise,
-        quick small movements), without which generated pieces are smoother than the data (on
-        the 20000-frame V3, 0.67 of its acceleration power above 5 Hz, and behind AR(2) in
-        speed). False reproduces the paper's ``R`` = junction correction only.
-    residual_level : {"fitted", "matched"}, default "fitted"
-        How loud the residual process runs. ``"fitted"`` keeps the AR(2) fitted to the
-        misfits. The drawn pieces carry detail of their own, though (their drawn timings warp
-        them, and the kept modes hold part of the recording's noise), and the junctions bend
-        them: on a trajectory sampled from a known model plus white noise, the fitted level
-        generated 1.2-1.3 times the data's acceleration power above 5 Hz at noise 5% of each
-        parameter's spread and 0.5-0.6 at 20-30% (an AR(2) fitted to smooth misfit plus noise
-        under-states the noise). ``"matched"`` scales the process's innovations by
-        :attr:`residual_scale_` so that the joined pieces' power above :data:`MATCH_ABOVE` Hz,
-        measured on a sample of at least :data:`MATCH_FRAMES` frames, plus the residual's is
-        the training's, and switches the residual off where the joined pieces alone reach it.
-        It is not the default: a calibration makes up for any excess of the pieces and the
-        junctions, so it hides their causes rather than removing them, and where the fitted
-        level falls short (V2, the real clips) the louder residual lowers the speed overlap
-        further below that of the pieces laid end to end.
+        Generate the residual ``R`` of equation 2 that the groups' kept modes do not model: the
+        frame-by-frame misfit of each member to its group's modes (:attr:`residuals_`). Each
+        generated piece takes a stretch of its group's misfits, as many frames long as the
+        piece, from a random start (a block bootstrap). The group PCA keeps 95% of each group's
+        variance; the 5% it drops is mostly the frame-to-frame detail of the recording
+        (tracking noise, quick small movements), without which generated pieces are smoother
+        than the data (0.53-0.79 of the acceleration power above 5 Hz on V2 and the real
+        clips). The group's own misfits keep what one process fitted to all of them lost:
+        their level in that group, their heavy tails, and their links to the motion. One AR(2)
+        process fitted to every misfit, run over the whole trajectory, added noise to the still
+        frames as to the moving ones, and cost held-out speed overlap against the pieces laid
+        end to end (8 seeds: V2 -0.011, R1 -0.007, R2 -0.004); these cost none (+0.000,
+        +0.003, +0.005; V1 +0.007, the stress row +0.031; see ``bench/residual_sources.py``).
+        False reproduces the paper's ``R`` = junction correction only.
     junction : {"smooth", "early", "linear", "condition", "none"}, default "smooth"
         How :meth:`sample`'s pieces meet (see :meth:`sample_pieces`).
 
@@ -272,13 +258,10 @@ class BehaviourModel(RequiresFit):
         The timing weight used.
     timing_floor_ : float
         The smallest time step of a generated piece used, relative to its mean step.
-    residual_ : AR2Process or None
-        The residual process (zero mean), fitted to the members' misfits in the runs of
-        consecutive pieces; None when ``residual_process`` is False, when there are too few
-        frames for an AR(2) fit in ``d`` dimensions, when the fit is unstable, or when the
-        matched level is 0.
-    residual_scale_ : float
-        What the fitted process's innovations were multiplied by (1 for ``"fitted"``).
+    residuals_ : list of (n_k, d) ndarray, or None
+        Per group, its members' misfits (each piece's frames minus its projection on the
+        group's kept modes, at its own timings, without its last frame, the next piece's
+        first), concatenated in order; None when ``residual_process`` is False.
     fps_ : float
     d_ : int
         Number of parameters per frame.
@@ -310,7 +293,7 @@ class BehaviourModel(RequiresFit):
                  group_density: str = "auto", timing_floor: float | None = None, max_depth: int = 4,
                  p_min: float | None = None, epsilon: float | None = None,
                  divergence: str = "matusita", gamma_min: float = 0.0, residual_process: bool = True,
-                 residual_level: str = "fitted", junction: str = "smooth"):
+                 junction: str = "smooth"):
         self.n_groups = n_groups
         self.n_neighbours = n_neighbours
         self.every = every
@@ -325,7 +308,6 @@ class BehaviourModel(RequiresFit):
         self.divergence = divergence
         self.gamma_min = gamma_min
         self.residual_process = residual_process
-        self.residual_level = residual_level
         self.junction = junction
 
     def get_params(self) -> dict:
@@ -333,7 +315,7 @@ class BehaviourModel(RequiresFit):
         return {k: getattr(self, k) for k in (
             "n_groups", "n_neighbours", "every", "n_samples", "time_weight", "group_components",
             "group_density", "timing_floor", "max_depth", "p_min", "epsilon", "divergence", "gamma_min",
-            "residual_process", "residual_level", "junction")}
+            "residual_process", "junction")}
 
     def fit(self, Y, fps: float, lengths=None, segmentation: Segmentation | None = None) -> "BehaviourModel":
         """Learn the model from a trajectory.
@@ -368,8 +350,6 @@ class BehaviourModel(RequiresFit):
         check_scale(Y)
         if self.group_density not in GROUP_DENSITIES:
             raise InputError(f"group_density={self.group_density!r} must be one of {GROUP_DENSITIES}")
-        if self.residual_level not in RESIDUAL_LEVELS:
-            raise InputError(f"residual_level={self.residual_level!r} must be one of {RESIDUAL_LEVELS}")
         if self.timing_floor is not None and not 0 <= self.timing_floor < 1:
             raise InputError(f"timing_floor={self.timing_floor} must lie in [0, 1) "
                              "(a fraction of the mean time step)")
@@ -424,67 +404,20 @@ class BehaviourModel(RequiresFit):
         self.labels_, self.label_lengths_ = grouping.labels, label_lengths
         self.groups_, self.vlmm_ = groups, vlmm
         self.fps_, self.d_, self.n_groups_ = fps, Y.shape[1], K
-        self.residual_ = self._fit_residual(Y, sub, vectors) if self.residual_process else None
-        self.residual_scale_ = 1.0
-        if self.residual_ is not None and self.residual_level == "matched" and self.junction != "none":
-            self._match_residual(Y, np.cumsum(lengths)[:-1])
+        self.residuals_ = self._member_misfits(Y, sub, vectors) if self.residual_process else None
         return self
 
-    def _match_residual(self, Y: np.ndarray, boundaries: np.ndarray):
-        """Scale :attr:`residual_` so that the generated trajectory has ``Y``'s acceleration
-        power above :data:`MATCH_ABOVE` Hz (see ``residual_level``), leaving out the steps
-        across the ``boundaries`` between its sequences; powers of independent parts add."""
-        above = min(MATCH_ABOVE, self.fps_ / 5)
-        n = max(len(Y), MATCH_FRAMES)
-        rng = np.random.default_rng(MATCH_SEED)
-        joined = self.sample_junctions(n, rng, (self.junction,), residual=False)[self.junction][0]
-        noise = self.residual_.simulate(n + RESIDUAL_BURN_IN, rng=rng, initial=np.zeros((2, self.d_)))[RESIDUAL_BURN_IN:]
-        deficit = acceleration_power(Y, self.fps_, above, boundaries) - acceleration_power(joined, self.fps_, above)
-        power = acceleration_power(noise, self.fps_, above)
-        self.residual_scale_ = float(np.sqrt(deficit / power)) if deficit > 0 and power > 0 else 0.0
-        r = self.residual_
-        self.residual_ = (AR2Process(r.mean, r.A1, r.A2, r.B0 * self.residual_scale_, innovations=r.innovations)
-                          if self.residual_scale_ > 0
-                          else None)
-
-    def _fit_residual(self, Y: np.ndarray, sub, vectors: np.ndarray) -> AR2Process | None:
-        """The AR(2) process of what each piece's group modes miss of it, frame by frame.
-
-        Each piece is projected on its group's kept modes, turned back into frames at its own
-        timings, and subtracted from its frames; the misfits of the runs of consecutive pieces
-        are series with no gap, fitted as in :func:`replicate.ar.fit_ar2` and re-centred on 0.
-        The process draws its innovations from the fit's own standardised residuals (at most
-        :data:`RESIDUAL_INNOVATIONS` of them), not from a normal law: tracking and annotation
-        noise is heavy-tailed (kurtosis 5-80 on the book's videos). Against the joined pieces'
-        own training speed overlap, over 5 seeds, normal innovations of the same covariance gave
-        V1 -0.009, V2 -0.020, R1 -0.029, R2 -0.027, V3 +0.052 and the stress row +0.027;
-        these give -0.006, -0.010, -0.022, -0.019, +0.060 and +0.040.
-        """
-        misfit = [None] * len(self.pieces_)
+    def _member_misfits(self, Y: np.ndarray, sub, vectors: np.ndarray) -> list[np.ndarray]:
+        """:attr:`residuals_`: each piece projected on its group's kept modes, turned back into
+        frames at its own timings, and subtracted from its frames."""
+        out = []
         for k, g in enumerate(self.groups_):
             idx = np.flatnonzero(self.labels_ == k)
             s, _ = split_vector(g.pca_.inverse_transform(g.pca_.transform(vectors[idx])), self.d_,
                                 self.n_samples, self.time_weight_)
-            for j, sj in zip(idx, s):
-                a, b = self.pieces_[j]
-                misfit[j] = (Y[a:b + 1] - piece_to_frames(sj, sub.delta[j], self.fps_))[:-1]
-        # a piece's misfit without its last frame, the next piece's first: runs are contiguous
-        runs = np.split(np.arange(len(self.pieces_)), np.cumsum(self.label_lengths_)[:-1])
-        series = [np.concatenate([misfit[j] for j in run]) for run in runs]
-        series = [r for r in series if len(r) >= 3]
-        if not series:
-            return None
-        lengths, series = [len(r) for r in series], np.concatenate(series)
-        try:
-            ar = fit_ar2(series, lengths=lengths)
-        except InputError:                  # too few frames for d dimensions, or a constant one
-            return None
-        if not ar.is_stable():
-            return None
-        w = standardised_residuals(ar, series, lengths)
-        # evenly spread rows: the innovations are close to independent, so these keep their law
-        w = w[np.unique(np.linspace(0, len(w) - 1, min(len(w), RESIDUAL_INNOVATIONS)).round().astype(int))]
-        return AR2Process(np.zeros(self.d_), ar.A1, ar.A2, ar.B0, innovations=w)
+            out.append(np.concatenate([(Y[a:b + 1] - piece_to_frames(sj, sub.delta[j], self.fps_))[:-1]
+                                       for j, sj, (a, b) in zip(idx, s, self.pieces_[idx])]))
+        return out
 
     def _time_weight(self, Y: np.ndarray, delta: np.ndarray) -> float:
         """The weight of the timings in the group vectors: ``time_weight`` if given, else
@@ -522,29 +455,36 @@ class BehaviourModel(RequiresFit):
           piece gets ``h₀₀(u_i) (e - x_0) + W h₁₀(i / W) (v̄ - (x_1 - x_0))``, and the previous
           piece's frame ``j`` frames before its end ``W h₁₀(j / W) (v - v̄)``, with the cubic
           Hermite bases ``h₀₀(u) = 2u³ - 3u² + 1`` and ``h₁₀(u) = u³ - 2u² + u`` (taken as 0
-          beyond ``u = 1``), ``u_i`` going from 0 at the first frame to 1 half-way through the
-          piece, and ``W`` = :data:`SMOOTH_FRAMES` frames (at most half the piece). Meeting
+          beyond ``u = 1``), ``u_i`` going from 0 at the first frame to 1 half-way along the
+          piece's path, and ``W`` = :data:`SMOOTH_FRAMES` frames (at most half the piece). Meeting
           halfway keeps the fast last step into a node (a drawn piece keeps its members')
           from being carried into the next piece, which would make the junction's step larger
           than the steps within pieces.
-        - ``"early"``: as ``"linear"``, but ``w_i`` falls to 0 half-way through the piece, so
+
+          Every correction but the velocity's advances with the piece's own path (the distance
+          it has covered, as a fraction of its length), not with time: where the piece holds
+          still, so does the correction. Spread over time, the gap made the still frames move:
+          on V2 the median frame speed of the joined pieces was 1.56 times the data's, against
+          1.31 along the path, and the held-out speed overlap with the residual 0.004-0.005
+          lower on V1, V2 and the real clips (held-out position 0.001-0.004 higher).
+        - ``"early"``: as ``"linear"``, but ``w_i`` falls to 0 half-way along the piece, so
           the correction leaves the second half as drawn; the velocity jumps at the junction
           (on V1, the acceleration power above 5 Hz was 1.9 times the data's).
         - ``"linear"``: the paper's linear residual model adds ``w_i (e - x_0)`` to frame ``i``
-          of the piece, ``w_i`` falling linearly in time from 1 at its first frame to 0 at its
-          last: the piece starts at ``e`` and keeps its own end.
+          of the piece, ``w_i`` falling linearly along its path from 1 at its first frame to 0
+          at its last: the piece starts at ``e`` and keeps its own end.
         - ``"condition"``: the piece is drawn from its group's Gaussian given that it
           starts at ``e`` (:meth:`GroupModel.sample` with ``start``), so it starts there as its
           group's members that start near ``e`` do; the small remainder (what the group's kept
           modes cannot reach) is closed as by ``"early"``. On the book's videos it meets the end as
           smoothly but scores lower in position than ``"linear"`` (Interpretations page).
         - ``"none"``: pieces are laid end to end as drawn, and the trajectory jumps at each
-          junction (the paper's Figure 4(b)): no residual at all, so no residual process either.
+          junction (the paper's Figure 4(b)): no residual at all, neither correction nor misfits.
 
-        With every junction but ``"none"``, the residual process (:attr:`residual_`, if any) is
-        run over the whole trajectory and added to it: the junction corrections act on the
-        pieces as their groups model them, and the detail the groups' modes miss runs on
-        across junctions, as in the data.
+        With every junction but ``"none"``, each piece gets a stretch of its group's misfits
+        (:attr:`residuals_`, if any) added to its frames, after the junction corrections: they
+        act on the pieces as their groups model them, and the residual puts back the detail the
+        groups' modes miss.
 
         Parameters
         ----------
@@ -572,11 +512,11 @@ class BehaviourModel(RequiresFit):
         """The same drawn pieces joined each way of ``junctions``: for each, what
         :meth:`sample_pieces` returns with that junction and the same ``rng``.
 
-        The labels, the pieces and the residual process are drawn once (every junction but
+        The labels, the pieces and their residuals are drawn once (every junction but
         ``"condition"`` draws the same ones; ``"condition"`` cannot be mixed with another), so
         that the parts of a generated trajectory can be measured one by one: the pieces as
         drawn (``"none"``, ``residual=False``), the junction corrections (another junction,
-        ``residual=False``) and the residual process (``residual=True``, with any junction).
+        ``residual=False``) and the residual (``residual=True``, with any junction).
 
         Parameters
         ----------
@@ -584,8 +524,8 @@ class BehaviourModel(RequiresFit):
         rng : None, int or numpy.random.Generator
         junctions : sequence of {"smooth", "early", "linear", "condition", "none"}
         residual : bool, optional
-            Add the residual process (:attr:`residual_`, where there is one) to every junction's
-            trajectory (True) or to none (False); default as :meth:`sample_pieces`, to every
+            Add the residual (stretches of :attr:`residuals_`, where there are any) to every
+            junction's trajectory (True) or to none (False); default as :meth:`sample_pieces`, to every
             junction but ``"none"``. The same ``rng`` draws the same pieces either way.
 
         Returns
@@ -606,9 +546,8 @@ class BehaviourModel(RequiresFit):
         labels, pieces = self._draw_pieces(int(n_frames), rng, condition)
         added = {j: (j != "none") if residual is None else bool(residual) for j in junctions}
         noise = None
-        if self.residual_ is not None and any(added.values()):
-            noise = self.residual_.simulate(int(n_frames) + RESIDUAL_BURN_IN, rng=rng,
-                                            initial=np.zeros((2, self.d_)))[RESIDUAL_BURN_IN:]
+        if self.residuals_ is not None and any(added.values()):
+            noise = self._draw_residual(labels, pieces, rng)[:int(n_frames)]
         return {j: self._join(labels, pieces, int(n_frames), j, noise if added[j] else None) for j in junctions}
 
     def _draw_pieces(self, n_frames: int, rng, condition: bool) -> tuple[list[int], list[np.ndarray]]:
@@ -628,10 +567,19 @@ class BehaviourModel(RequiresFit):
             total += len(piece) - 1
         return labels, pieces
 
+    def _draw_residual(self, labels: list[int], pieces: list[np.ndarray], rng) -> np.ndarray:
+        """For each drawn piece but its last frame (the next one's first), as many consecutive
+        frames of its group's misfits (:attr:`residuals_`, taken as a loop) from a uniformly
+        drawn start: ``(sum of len(piece) - 1, d) ndarray``."""
+        sizes = np.array([len(r) for r in self.residuals_])[labels]
+        starts = (rng.random(len(labels)) * sizes).astype(int)
+        return np.concatenate([np.zeros((0, self.d_))] + [self.residuals_[k][(a + np.arange(len(p) - 1)) % n]
+                                                          for k, p, a, n in zip(labels, pieces, starts, sizes)])
+
     def _join(self, labels: list[int], pieces: list[np.ndarray], n_frames: int, junction: str,
               residual: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Drawn pieces joined by ``junction`` (:meth:`sample_pieces`), plus ``residual``, the
-        residual process's ``(n_frames, d)`` output, where given."""
+        pieces' ``(n_frames, d)`` residual (:meth:`_draw_residual`), where given."""
         if not pieces:
             return np.zeros((0, self.d_)), np.zeros(0, int), np.zeros(0, int)
         frames, end, velocity = [], None, None
@@ -643,7 +591,7 @@ class BehaviourModel(RequiresFit):
                     target = (velocity + piece[1] - piece[0]) / 2
                     frames[-1] = frames[-1] + _velocity_weights(len(frames[-1]) + 1)[:0:-1, None] * (velocity - target)
                     velocity = target
-                piece = piece + _junction_correction(junction, len(piece), end - piece[0],
+                piece = piece + _junction_correction(junction, piece, end - piece[0],
                                                      velocity - (piece[1] - piece[0]))
             end, velocity = piece[-1], piece[-1] - piece[-2]
             frames.append(piece[:-1])
@@ -666,11 +614,11 @@ class BehaviourModel(RequiresFit):
                       merges=self.grouping_.merges, group_variances=self.grouping_.variances)
         for k, g in enumerate(self.groups_):
             arrays.update(g.to_arrays(f"group{k}_"))
-        if self.residual_ is not None:
-            arrays.update(residual_A1=self.residual_.A1, residual_A2=self.residual_.A2, residual_B0=self.residual_.B0,
-                          residual_innovations=self.residual_.innovations)
+        if self.residuals_ is not None:
+            arrays.update(residuals=np.concatenate(self.residuals_),
+                          residual_lengths=np.array([len(r) for r in self.residuals_]))
         meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_, "time_weight": self.time_weight_,
-                "timing_floor": self.timing_floor_, "residual_scale": self.residual_scale_,
+                "timing_floor": self.timing_floor_,
                 "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
                 "vlmm": self.vlmm_.to_dict()}
         return save_model(path, _KIND, arrays, meta)
@@ -692,13 +640,13 @@ class BehaviourModel(RequiresFit):
         model.vlmm_ = VLMM.from_dict(meta["vlmm"])
         model.fps_, model.d_, model.time_weight_ = float(meta["fps"]), int(meta["d"]), float(meta["time_weight"])
         model.timing_floor_ = float(meta["timing_floor"])
-        model.residual_scale_ = float(meta.get("residual_scale", 1.0))
-        try:
-            model.residual_ = (AR2Process(np.zeros(model.d_), arrays["residual_A1"], arrays["residual_A2"],
-                                          arrays["residual_B0"], innovations=arrays["residual_innovations"])
-                               if "residual_A1" in arrays else None)
-        except InputError as err:           # the process names its own fields, without the prefix
-            raise InputError(f"residual_{err}") from None
+        model.residuals_ = None
+        if "residuals" in arrays:
+            R, lengths = arrays["residuals"], arrays["residual_lengths"]
+            if lengths.ndim != 1 or lengths.dtype.kind not in "iu" or (lengths < 1).any() or lengths.sum() != len(R):
+                raise InputError(f"residual_lengths must be whole numbers of at least 1 adding up to the "
+                                 f"{len(R)} rows of residuals")
+            model.residuals_ = np.split(R, np.cumsum(lengths)[:-1])
         model.n_groups_ = len(model.groups_)
         check_model(model)
         return model

@@ -88,12 +88,10 @@ def check_model(model) -> None:
     InputError
         Naming the first field that is not, and what it must be.
     """
-    from .model import GROUP_DENSITIES, JUNCTIONS, RESIDUAL_LEVELS
+    from .model import GROUP_DENSITIES, JUNCTIONS
 
     params = model.get_params()
     _need(params["junction"] in JUNCTIONS, "params.junction", f"is {params['junction']!r}: must be one of {JUNCTIONS}")
-    _need(params["residual_level"] in RESIDUAL_LEVELS, "params.residual_level",
-          f"is {params['residual_level']!r}: must be one of {RESIDUAL_LEVELS}")
     _need(params["group_density"] in GROUP_DENSITIES, "params.group_density",
           f"is {params['group_density']!r}: must be one of {GROUP_DENSITIES}")
     _whole(params["n_samples"], "params.n_samples", 2)
@@ -101,7 +99,6 @@ def check_model(model) -> None:
     _whole(model.d_, "d", 1)
     _number(model.time_weight_, "time_weight", np.finfo(float).tiny)
     _number(model.timing_floor_, "timing_floor", 0, 1, below=True)
-    _number(model.residual_scale_, "residual_scale", 0)
     K, d, n_samples = len(model.groups_), model.d_, params["n_samples"]
     _need(K >= 1 and model.n_groups_ == K, "groups", f"must be n_groups={model.n_groups_} of at least 1")
     pieces = _array(model.pieces_, "pieces", (None, 2), low=0, integer=True)
@@ -113,8 +110,7 @@ def check_model(model) -> None:
     for k, g in enumerate(model.groups_):
         _group(g, k, n_samples * (d + 1))
     _vlmm(model.vlmm_, K)
-    # AR2Process itself checks the residual's shapes and values against its d-dimensional mean
-    r = model.residual_
-    if r is not None:
-        _need(r.dim == d, "residual_A1", f"must be of the model's d={d} dimensions, not {r.dim}")
-        _need(r.is_stable(), "residual_A1", "and residual_A2 must make a stable process")
+    if model.residuals_ is not None:
+        _need(len(model.residuals_) == K, "residual_lengths", f"must hold one length per group ({K})")
+        for r in model.residuals_:
+            _array(r, "residuals", (None, d))
