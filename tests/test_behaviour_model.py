@@ -171,17 +171,25 @@ def test_the_residual_restores_the_frame_noise(model, plain_model, source):
 
 def test_each_piece_takes_a_stretch_of_its_groups_misfits(model):
     """The residual added to a generated piece is as many consecutive frames of its group's
-    misfit series (taken as a loop) as the piece has, from some start."""
+    misfit series (taken as a loop) as the piece has, from some start; after the first piece it
+    is shifted to go on from the previous stretch by that stretch's next step in its series,
+    the shift gone by the piece's second half."""
     on = model.sample_junctions(800, rng=3, junctions=("smooth",), residual=True)["smooth"]
     off = model.sample_junctions(800, rng=3, junctions=("smooth",), residual=False)["smooth"][0]
     Y, labels, starts = on
     added = Y - off
-    for a, b in zip(starts, np.r_[starts[1:], len(Y)]):
-        bank = model.residuals_[labels[a]]
-        # the start: where the bank's frame matches the piece's first residual frame
-        first = np.flatnonzero(np.abs(bank - added[a]).max(axis=1) < 1e-12)
-        assert any(np.allclose(added[a:b], bank[(f + np.arange(b - a)) % len(bank)], rtol=0, atol=1e-12)
-                   for f in first)
+    previous = None
+    for a, b in zip(starts[:-1], starts[1:]):          # whole pieces only
+        bank, m = model.residuals_[labels[a]], b - a
+        h = -(-m // 2) if previous is not None else 0   # the first frame the shift has left
+        found = [f for f in range(len(bank))
+                 if np.allclose(added[a + h:b], bank[(f + np.arange(h, m)) % len(bank)], rtol=0, atol=1e-12)]
+        assert found, f"piece at frame {a}"
+        if previous is not None:
+            prev_bank, f = previous
+            np.testing.assert_allclose(added[a] - added[a - 1], prev_bank[f % len(prev_bank)]
+                                       - prev_bank[(f - 1) % len(prev_bank)], rtol=0, atol=1e-12)
+        previous = bank, found[0] + m
 
 
 def test_no_residuals_means_no_misfits(model, plain_model):

@@ -570,11 +570,25 @@ class BehaviourModel(RequiresFit):
     def _draw_residual(self, labels: list[int], pieces: list[np.ndarray], rng) -> np.ndarray:
         """For each drawn piece but its last frame (the next one's first), as many consecutive
         frames of its group's misfits (:attr:`residuals_`, taken as a loop) from a uniformly
-        drawn start: ``(sum of len(piece) - 1, d) ndarray``."""
+        drawn start: ``(sum of len(piece) - 1, d) ndarray``.
+
+        Each stretch after the first is shifted to start where the previous one would have gone
+        on (its last value plus its series' next step), the shift fading out over the stretch's
+        first half as a junction's gap does: two misfits drawn apart differ by about twice their
+        variance, and the step between them raised the junction/within step ratio on the real
+        clips from 1.0 to 1.6."""
         sizes = np.array([len(r) for r in self.residuals_])[labels]
         starts = (rng.random(len(labels)) * sizes).astype(int)
-        return np.concatenate([np.zeros((0, self.d_))] + [self.residuals_[k][(a + np.arange(len(p) - 1)) % n]
-                                                          for k, p, a, n in zip(labels, pieces, starts, sizes)])
+        out, follow = [np.zeros((0, self.d_))], None
+        for k, piece, a, n in zip(labels, pieces, starts, sizes):
+            bank, m = self.residuals_[k], len(piece) - 1
+            r = bank[(a + np.arange(m)) % n]
+            if follow is not None:
+                u = np.clip(2 * np.arange(m) / m, 0, 1)
+                r = r + (2 * u ** 3 - 3 * u ** 2 + 1)[:, None] * (follow - r[0])
+            follow = r[-1] + bank[(a + m) % n] - bank[(a + m - 1) % n]
+            out.append(r)
+        return np.concatenate(out)
 
     def _join(self, labels: list[int], pieces: list[np.ndarray], n_frames: int, junction: str,
               residual: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
