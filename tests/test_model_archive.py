@@ -82,6 +82,8 @@ DAMAGES = {
     "string VLMM depth": (_meta("vlmm", "max_depth", value=lambda x: "4"), "vlmm.max_depth is '4'"),
     "VLMM of 2 of the labels": (_meta("vlmm", "n_labels", value=lambda x: 2), "vlmm.n_labels is 2: the model has 4"),
     "unknown junction": (_meta("params", "junction", value=lambda x: "wobbly"), "params.junction is 'wobbly'"),
+    "a setting of another version": (lambda arrays, meta: meta["params"].update(residual_level="fitted"),
+                                     "params has settings this version does not know (residual_level)"),
     "fps 0": (_meta("fps", value=lambda x: 0.0), "fps is 0.0"),
     "fps -25": (_meta("fps", value=lambda x: -25.0), "fps is -25.0"),
     "fps NaN": (_meta("fps", value=lambda x: float("nan")), "fps is nan"),

@@ -232,8 +232,9 @@ class BehaviourModel(RequiresFit):
         their level in that group, their heavy tails, and their links to the motion. One AR(2)
         process fitted to every misfit, run over the whole trajectory, added noise to the still
         frames as to the moving ones, and cost held-out speed overlap against the pieces laid
-        end to end (8 seeds: V2 -0.011, R1 -0.007, R2 -0.004); these cost none (+0.000,
-        +0.003, +0.005; V1 +0.007, the stress row +0.031; see ``bench/residual_sources.py``).
+        end to end (8 seeds: V2 -0.011, R1 -0.007, R2 -0.004); these cost none (Table 1's
+        seeds: V2 +0.001 +- 0.001, R1 +0.003, R2 +0.005, V1 +0.005, the stress row +0.031; the
+        parts one by one: ``bench/residual_sources.py``).
         False reproduces the paper's ``R`` = junction correction only.
     junction : {"smooth", "early", "linear", "condition", "none"}, default "smooth"
         How :meth:`sample`'s pieces meet (see :meth:`sample_pieces`).
@@ -644,6 +645,10 @@ class BehaviourModel(RequiresFit):
 
     @classmethod
     def _from_arrays(cls, arrays: dict, meta: dict) -> "BehaviourModel":
+        unknown = sorted(set(meta["params"]) - set(cls().get_params()))
+        if unknown:
+            raise InputError(f"params has settings this version does not know ({', '.join(map(str, unknown))}): "
+                             "the archive was written by another version; fit the model again")
         model = cls(**meta["params"])
         model.segmentation_ = Segmentation(**{k[4:]: v for k, v in arrays.items() if k.startswith("seg_")},
                                            **meta["segmentation"])
