@@ -7,9 +7,9 @@ import pytest
 
 from replicate.ar import fit_ar2
 from replicate.behaviour import BehaviourModel
-from replicate.behaviour.model import SMOOTH_FRAMES
+from replicate.behaviour.model import SMOOTH_FRAMES, default_group_band, step_autocorrelation
 from replicate.compare import compare
-from replicate.errors import NotFittedError
+from replicate.errors import InputError, NotFittedError
 from replicate.measures import high_frequency_ratio
 
 FPS = 25.0
@@ -190,6 +190,31 @@ def test_each_piece_takes_a_stretch_of_its_groups_misfits(model):
             np.testing.assert_allclose(added[a] - added[a - 1], prev_bank[f % len(prev_bank)]
                                        - prev_bank[(f - 1) % len(prev_bank)], rtol=0, atol=1e-12)
         previous = bank, found[0] + m
+
+
+def test_the_groups_model_the_band_below_5_hz_where_the_steps_are_noise(source):
+    """Frame steps that undo each other (white noise dominating them) put the groups below
+    5 Hz, and the misfits, taken against the frames themselves, then carry the noise; steps
+    that carry the motion keep every frequency in the groups. Sequence boundaries do not count."""
+    Y = source[0]
+    assert step_autocorrelation(Y) > 0 and default_group_band(Y, FPS) == 0
+    rng = np.random.default_rng(7)
+    noisy = Y + 0.5 * Y.std(axis=0) * rng.standard_normal(Y.shape)
+    assert step_autocorrelation(noisy) < 0 and default_group_band(noisy, FPS) == 5.0
+    assert default_group_band(noisy, 15.0) == 3.0                     # a fifth of the frame rate
+    # a jump between two sequences is no step
+    two = np.r_[Y[:1500], Y[1500:] + 100]
+    assert step_autocorrelation(two, [1500, 1500]) == pytest.approx(step_autocorrelation(two[:1500]), abs=0.05)
+    model = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS).fit(noisy, FPS)
+    plain = BehaviourModel(n_groups=5, n_neighbours=N_NEIGHBOURS, group_band=0).fit(noisy, FPS)
+    assert model.group_band_ == 5.0 and plain.group_band_ == 0.0
+    noise_sd = 0.5 * Y.std(axis=0)
+    # measured: the misfits 0.75-0.90 times the noise's spread with the groups below 5 Hz (white
+    # noise at 25 fps has 60% of its power above 5 Hz: sqrt(0.6) = 0.77), 0.22-0.59 with every frequency
+    assert np.all(np.concatenate(model.residuals_).std(axis=0) > 0.7 * noise_sd)
+    assert np.all(np.concatenate(plain.residuals_).std(axis=0) < 0.65 * noise_sd)
+    with pytest.raises(InputError, match="group_band=13"):
+        BehaviourModel(group_band=13).fit(Y, FPS)
 
 
 def test_no_residuals_means_no_misfits(model, plain_model):

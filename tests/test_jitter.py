@@ -66,18 +66,19 @@ def known_sample():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("level", [0.1, pytest.param(0.3, marks=pytest.mark.xfail(
-    strict=True, reason="at noise 30% of the spread the groups' kept modes absorb half the noise, "
-                        "which drawn pieces do not give back: 0.48 of the data's high frequencies"))])
+@pytest.mark.parametrize("level", [0.1, 0.3])
 def test_the_default_keeps_the_high_frequencies_of_noisy_data(known_sample, level):
     """A known model's trajectory plus white measurement noise of ``level`` times each
     parameter's spread. The default generation keeps its acceleration power above 5 Hz within
-    the jitter claim's 0.7-1.3 (measured, seeds 3-4: 0.85-0.89 at 10%; at 5% it reaches the band's
-    top, 1.25-1.31, and at 20% 0.55-0.60); the noise added once more on top lands above 1.3
-    (1.8), so the band tells a doubled noise apart."""
+    the jitter claim's 0.7-1.3 (measured, seeds 3-4: 0.85-0.89 at 10%, where the steps still
+    carry the motion and the groups every frequency; 0.98-1.0 at 30%, where the steps are noise
+    and the groups model the band below 5 Hz, against 0.48 with every frequency; at 5% it
+    reaches the band's top, 1.25-1.31); the noise added once more on top lands above 1.3
+    (1.8-2.0), so the band tells a doubled noise apart."""
     sd = level * known_sample.std(axis=0)
     Y = known_sample + sd * np.random.default_rng(2).standard_normal(known_sample.shape)
     model = BehaviourModel().fit(Y, FPS)
+    assert model.group_band_ == (5.0 if level == 0.3 else 0.0)
     for seed in (3, 4):
         X = model.sample(6000, rng=seed)[0]
         assert 0.7 <= high_frequency_ratio(X, Y, FPS) <= 1.3

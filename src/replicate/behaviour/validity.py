@@ -99,6 +99,7 @@ def check_model(model) -> None:
     _whole(model.d_, "d", 1)
     _number(model.time_weight_, "time_weight", np.finfo(float).tiny)
     _number(model.timing_floor_, "timing_floor", 0, 1, below=True)
+    _number(model.group_band_, "group_band", 0, model.fps_ / 2, below=True)
     K, d, n_samples = len(model.groups_), model.d_, params["n_samples"]
     _need(K >= 1 and model.n_groups_ == K, "groups", f"must be n_groups={model.n_groups_} of at least 1")
     pieces = _array(model.pieces_, "pieces", (None, 2), low=0, integer=True)
