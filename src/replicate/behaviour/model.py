@@ -235,6 +235,14 @@ def _path_fraction(piece: np.ndarray) -> np.ndarray:
     return c / c[-1] if c[-1] > 0 else np.linspace(0.0, 1.0, len(piece))
 
 
+def _half_fade(t: np.ndarray) -> np.ndarray:
+    """``h₀₀(min(1, 2t))``: the cubic Hermite weight that falls from 1 at ``t = 0`` to 0 at
+    ``t = 1/2`` with zero slope at both ends, with which a junction's gap (and a residual
+    stretch's shift) fades out over the first half of a piece."""
+    u = np.clip(2 * t, 0, 1)
+    return 2 * u ** 3 - 3 * u ** 2 + 1
+
+
 def _junction_correction(junction: str, piece: np.ndarray, gap: np.ndarray, dv: np.ndarray) -> np.ndarray:
     """The ``(n, d)`` correction that makes a ``piece`` of ``n >= 2`` frames start ``gap`` away
     from its first frame (and, for ``"smooth"``, with its first step changed by ``dv``); see
@@ -242,10 +250,9 @@ def _junction_correction(junction: str, piece: np.ndarray, gap: np.ndarray, dv: 
     n, t = len(piece), _path_fraction(piece)
     if junction == "linear":
         return (1 - t)[:, None] * gap
-    u = np.clip(2 * t, 0, 1)
     if junction != "smooth":                           # "early", and what "condition" leaves
-        return (1 - u)[:, None] * gap
-    return (2 * u ** 3 - 3 * u ** 2 + 1)[:, None] * gap + _velocity_weights(n)[:, None] * dv
+        return np.clip(1 - 2 * t, 0, 1)[:, None] * gap
+    return _half_fade(t)[:, None] * gap + _velocity_weights(n)[:, None] * dv
 
 
 class BehaviourModel(RequiresFit):
@@ -671,8 +678,7 @@ class BehaviourModel(RequiresFit):
             bank, m = self.residuals_[k], len(piece) - 1
             r = bank[(a + np.arange(m)) % n]
             if follow is not None:
-                u = np.clip(2 * np.arange(m) / m, 0, 1)
-                r = r + (2 * u ** 3 - 3 * u ** 2 + 1)[:, None] * (follow - r[0])
+                r = r + _half_fade(np.arange(m) / m)[:, None] * (follow - r[0])
             follow = r[-1] + bank[(a + m) % n] - bank[(a + m - 1) % n]
             out.append(r)
         return np.concatenate(out)
