@@ -296,7 +296,9 @@ def test_smooth_junctions_keep_the_position_and_the_velocity(plain_model):
             first = raw[starts[k] + 1] - raw[starts[k]]
             expected += np.outer(h00, smooth[starts[k]] - raw[starts[k]]) + np.outer(h10, mean_step(k) - first)
         np.testing.assert_allclose(smooth[starts[k]:starts[k + 1] + 1], expected, atol=1e-9)
-        middle = starts[k] + np.flatnonzero(path_fraction(piece)[:-SMOOTH_FRAMES - 1] >= 0.5)
+        # past the gap's fade and the first steps' blend, before the next junction's blend
+        i = np.arange(len(piece))
+        middle = starts[k] + i[(path_fraction(piece) >= 0.5) & (i >= SMOOTH_FRAMES) & (i < len(piece) - SMOOTH_FRAMES - 1)]
         np.testing.assert_allclose(smooth[middle], raw[middle], atol=1e-12)
 
 
@@ -377,7 +379,7 @@ def test_no_piece_or_context_crosses_a_sequence_boundary(source):
     (np.random.default_rng(0).standard_normal((100, 3)), FPS, {"timing_floor": 1.0},
      r"timing_floor=1.0 must lie in \[0, 1\)"),
     (np.random.default_rng(0).standard_normal((100, 3)), FPS, {"group_density": "kde"},
-     r"group_density='kde' must be one of \('gaussian', 'kernel', 'duration', 'auto'\)"),
+     r"group_density='kde' must be one of \('gaussian', 'frames', 'kernel'\)"),
 ])
 def test_bad_input(Y, fps, kwargs, match):
     lengths = kwargs.pop("lengths", None)
@@ -453,36 +455,32 @@ def test_kernel_groups_sample_reproducibly_and_survive_save_load(source, tmp_pat
     np.testing.assert_array_equal(loaded.sample(800, rng=4)[0], model.sample(800, rng=4)[0])
 
 
-def test_auto_groups_take_their_durations_from_the_members_where_they_are_not_normal(tmp_path):
-    """By default a group of 8 or more members whose durations Shapiro-Wilk rejects as normal
-    (p < 0.01) draws its durations from its members, every other group from the paper's
-    Gaussian; the choice is saved with the model."""
-    from scipy.stats import shapiro
-
-    from replicate.behaviour.subtrajectory import extract_subtrajectories
-
-    # short nods and, now and then, a long look-away: skewed durations
+def test_a_few_long_look_aways_keep_their_spread(tmp_path):
+    """Short nods and three slow 70-frame look-aways, twice as far out: the look-aways are a
+    few of their group's members but a large part of its frames and of the first parameter's
+    spread. By default each group is the Gaussian of its frames, and the generated spread of
+    that parameter is within the target (0.85-1.15 of the data's); with the paper's Gaussian,
+    which weighs each member once, it falls short by 0.1. The densities are saved with the
+    model."""
     rng = np.random.default_rng(3)
-    frames, t0 = [np.zeros((1, 2))], 0
+    frames = [np.zeros((1, 2))]
     for k in range(90):
-        n = 70 if k % 9 == 4 else int(rng.integers(8, 13))
+        n = 70 if k in (20, 50, 75) else int(rng.integers(8, 13))
         t = np.arange(1, n + 1) / n
-        a = 6.0 if n == 70 else 1 + 0.2 * rng.standard_normal()
+        a = 2.0 if n == 70 else 1 + 0.2 * rng.standard_normal()
         frames.append(np.c_[a * np.sin(np.pi * t), (k % 3) * np.sin(2 * np.pi * t)])
     Y = np.concatenate(frames) + 0.01 * rng.standard_normal((sum(map(len, frames)), 2))
+    spread = {}
+    for density in ("frames", "gaussian"):
+        model = BehaviourModel(n_groups=4, group_density=density).fit(Y, FPS)
+        assert {g.density for g in model.groups_} == {density}
+        spread[density] = np.vstack([model.sample(len(Y), rng=s)[0] for s in range(10)])[:, 0].std() / Y[:, 0].std()
+    assert 0.85 <= spread["frames"] <= 1.15 and spread["gaussian"] < spread["frames"] - 0.05, spread
     model = BehaviourModel(n_groups=4).fit(Y, FPS)
-    durations = extract_subtrajectories(Y, model.pieces_, FPS).delta[:, -1]
-    chosen = []
-    for k, g in enumerate(model.groups_):
-        d = durations[model.labels_ == k]
-        expected = "duration" if len(d) >= 8 and np.ptp(d) > 0 and shapiro(d).pvalue < 0.01 else "gaussian"
-        assert g.density == expected, (k, len(d))
-        assert len(g.durations_) == (len(d) if expected == "duration" else 0)
-        chosen.append(expected)
-    assert "duration" in chosen
-    model.save(tmp_path / "auto")
-    loaded = BehaviourModel.load(tmp_path / "auto")
-    assert loaded.group_density == "auto" and [g.density for g in loaded.groups_] == chosen
+    assert model.group_density == "frames" and all(len(g.durations_) == g.n_members_ for g in model.groups_ if g.n_members_ > 1)
+    model.save(tmp_path / "frames")
+    loaded = BehaviourModel.load(tmp_path / "frames")
+    assert [g.density for g in loaded.groups_] == [g.density for g in model.groups_]
     np.testing.assert_array_equal(loaded.sample(800, rng=4)[0], model.sample(800, rng=4)[0])
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from replicate.behaviour.groups import GroupModel, split_vector
+from replicate.behaviour.groups import GroupModel, duration_bandwidth, split_vector
 from replicate.behaviour.subtrajectory import extract_subtrajectories
 from replicate.io import load_model, save_model
 
@@ -67,10 +67,11 @@ def test_sampling_is_deterministic_for_a_seed():
     assert not np.array_equal(model.sample(rng=7), model.sample(rng=8))
 
 
-@pytest.mark.parametrize("density", ["kernel", "gaussian", "duration"])
+@pytest.mark.parametrize("density", ["kernel", "gaussian", "frames"])
 @pytest.mark.parametrize("n_components", [0.9, 2, None])
 def test_round_trip_many_groups_in_one_file(tmp_path, n_components, density):
     X = low_rank_gaussian(40, seed=4)[0]
+    X[:, -1] = np.abs(X[:, -1]) + 1                    # a duration, positive
     groups = [GroupModel(n_components, density).fit(X[:30]), GroupModel(n_components, density).fit(X[30:31])]
     arrays = {}
     for k, g in enumerate(groups):
@@ -81,7 +82,8 @@ def test_round_trip_many_groups_in_one_file(tmp_path, n_components, density):
         again = GroupModel.from_arrays(loaded, f"group{k}_")
         assert again.n_components == n_components and again.n_members_ == g.n_members_
         assert again.density == density and again.bandwidth_ == g.bandwidth_
-        np.testing.assert_array_equal(again.durations_, g.durations_)
+        for name in ("durations_", "frame_mean_", "frame_cov_"):
+            np.testing.assert_array_equal(getattr(again, name), getattr(g, name))
         np.testing.assert_array_equal(again.sample(3, rng=5), g.sample(3, rng=5))
 
 
@@ -104,6 +106,8 @@ def test_bad_input():
         GroupModel().fit(np.full((3, 4), np.nan))
     with pytest.raises(ValueError, match="at least 1 are needed"):
         GroupModel().fit(np.zeros((0, 4)))
+    with pytest.raises(ValueError, match="density='frames' weighs each member by its duration.*must be positive"):
+        GroupModel(density="frames").fit(np.random.default_rng(0).standard_normal((5, 4)))
     with pytest.raises(ValueError, match="d=0"):
         split_vector(np.zeros(100), d=0, n_samples=50)
     with pytest.raises(ValueError, match="need 150"):
@@ -200,9 +204,10 @@ def test_the_kernel_density_keeps_the_members_mean_variance_and_skew():
 
 def test_a_long_excursion_keeps_its_share_of_a_groups_frames():
     """Nineteen short small bumps and one long far one (a look-away among nods). The long one
-    holds most of the group's frame-weighted mean square, since it lasts long; drawn pieces keep
-    most of it with the kernel density, and the Gaussian, whose long draws are no farther out
-    than its short ones, about a third (as on the real clip cap12_edit)."""
+    holds most of the group's frame-weighted mean square, since it lasts long. The Gaussian of
+    the frames keeps it within the spread target (0.85-1.15 in standard deviation); the kernel
+    density keeps most of it, and the paper's Gaussian, whose long draws are no farther out than
+    its short ones, under half (as on the real clip cap12_edit)."""
     from replicate.behaviour.subtrajectory import piece_to_frames
 
     rng = np.random.default_rng(1)
@@ -223,25 +228,45 @@ def test_a_long_excursion_keeps_its_share_of_a_groups_frames():
 
     data = frame_weighted_mean_square(sub.vectors(weight))
     kept = {density: frame_weighted_mean_square(GroupModel(density=density).fit(sub.vectors(weight)).sample(4000, rng=2)) / data
-            for density in ("kernel", "duration", "gaussian")}
-    assert kept["kernel"] > 0.7 and kept["duration"] > 0.7 and kept["gaussian"] < 0.5, kept
+            for density in ("kernel", "frames", "gaussian")}
+    assert 0.85 ** 2 < kept["frames"] < 1.15 ** 2 and kept["kernel"] > 0.7 and kept["gaussian"] < 0.5, kept
 
 
-def test_duration_draws_take_a_members_duration_and_the_gaussian_given_it():
-    """density="duration": every draw's last timing is one of the members' (all modes kept, so
-    exactly, up to the residual floor), each member's about equally often, and the rest is the
-    conditional of the group's Gaussian given it (mean and covariance in closed form)."""
+def test_frames_draws_take_a_smoothed_members_duration_and_the_frames_gaussian_given_it():
+    """density="frames": each member weighs by its duration (the weighted mean and covariance
+    are the frames'), every draw's last timing is a member's plus Silverman's bandwidth times a
+    standard normal, reflected at the shortest member's (all modes kept, so exactly, up to the
+    residual floor), and the rest is the conditional of the frames' Gaussian given it (mean and
+    covariance in closed form)."""
+    from scipy.stats import ks_2samp
+
     X = skewed_group(n=60, seed=2)
-    model = GroupModel(None, density="duration").fit(X)
-    np.testing.assert_array_equal(model.durations_, X[:, -1])
+    X[:, -1] = np.exp(0.5 * X[:, 0])                   # durations: positive, skewed, tied to the shape
+    model = GroupModel(None, density="frames").fit(X)
+    D, b_members = X[:, -1], model.pca_.transform(X)
+    w = D / D.sum()
+    np.testing.assert_allclose(model.frame_mean_, w @ b_members, atol=1e-12)
+    np.testing.assert_allclose(model.frame_cov_, np.cov(b_members.T, aweights=w, ddof=0), atol=1e-12)
     v = model.sample(60000, rng=4)
-    which = np.abs(v[:, -1:] - X[None, :, -1]).argmin(axis=1)
-    np.testing.assert_allclose(v[:, -1], X[which, -1], atol=1e-5)
-    assert np.bincount(which, minlength=60).min() > 0.8 * 1000
-    lam, a = np.diag(model.b_var_), model.pca_.components_[:, -1]
-    gain = lam @ a / (a @ lam @ a + model.duration_residual_var_)
+    h = duration_bandwidth(D)
+    reference = np.random.default_rng(5)
+    smoothed = D.min() + np.abs(reference.choice(D, 60000) + h * reference.standard_normal(60000) - D.min())
+    assert v[:, -1].min() >= D.min() - 1e-6 and ks_2samp(v[:, -1], smoothed).pvalue > 0.01
+    C, a = model.frame_cov_, model.pca_.components_[:, -1]
+    gain = C @ a / (a @ C @ a + model.duration_residual_var_)
     b = model.pca_.transform(v)
-    expected = model.b_mean_ + np.outer(X[which, -1] - model.mean_[-1] - a @ model.b_mean_, gain)
-    cov = lam - np.outer(gain, a @ lam)
+    expected = model.frame_mean_ + np.outer(v[:, -1] - model.mean_[-1] - a @ model.frame_mean_, gain)
+    cov = C - np.outer(gain, a @ C)
     np.testing.assert_allclose(b.mean(axis=0), expected.mean(axis=0), atol=0.03)
     assert np.linalg.norm(np.cov((b - expected).T) - cov) / np.linalg.norm(cov) < 0.05
+
+
+def test_duration_bandwidth_is_silvermans_robust_rule():
+    """0.9 min(s, IQR / 1.34) n^(-1/5): the interquartile range where one long piece widens s,
+    the standard deviation where the range is 0, and 0 for equal durations."""
+    D = np.r_[np.arange(10, 20), 200.0]
+    iqr = np.subtract(*np.percentile(D, [75, 25]))
+    assert duration_bandwidth(D) == pytest.approx(0.9 * iqr / 1.34 * 11 ** -0.2)
+    tied = np.r_[np.full(9, 5.0), 1.0, 9.0]
+    assert duration_bandwidth(tied) == pytest.approx(0.9 * tied.std(ddof=1) * 11 ** -0.2)
+    assert duration_bandwidth(np.full(4, 3.0)) == 0

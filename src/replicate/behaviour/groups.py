@@ -8,19 +8,28 @@ from ..pca import PCA
 from .._checks import RequiresFit, as_matrix
 from ..errors import InputError
 
-__all__ = ["GroupModel", "DENSITIES", "split_vector"]
+__all__ = ["GroupModel", "DENSITIES", "duration_bandwidth", "split_vector"]
 
 
 #: Densities a group can draw its parameters ``b`` from (see :class:`GroupModel`).
-DENSITIES = ("gaussian", "kernel", "duration")
+DENSITIES = ("gaussian", "frames", "kernel")
 
 
-def _posterior(variances: np.ndarray, A: np.ndarray, noise: float) -> tuple[np.ndarray, np.ndarray]:
+def duration_bandwidth(durations: np.ndarray) -> float:
+    """Silverman's rule-of-thumb bandwidth of ``(n,)`` durations, ``0.9 min(s, IQR / 1.34) n^(-1/5)``
+    (the standard deviation alone where the interquartile range is 0): the robust form, since a
+    group's durations are skewed by its few long pieces, which would widen ``s`` alone."""
+    durations = np.asarray(durations, float)
+    s = durations.std(ddof=1) if len(durations) > 1 else 0.0
+    iqr = np.subtract(*np.percentile(durations, [75, 25]))
+    return float(0.9 * (min(s, iqr / 1.34) if iqr > 0 else s) * len(durations) ** -0.2)
+
+
+def _posterior(lam: np.ndarray, A: np.ndarray, noise: float) -> tuple[np.ndarray, np.ndarray]:
     """Gain ``K`` ``(n_modes, n_obs)`` and a square root ``(n_modes, n_modes)`` of the posterior
-    covariance of ``b ~ N(μ, diag(variances))`` observed as ``A b + r``, ``r ~ N(0, noise I)``,
-    ``A`` ``(n_obs, n_modes)``: ``K = Λ Aᵀ (A Λ Aᵀ + σ² I)⁻¹`` and ``Λ - K A Λ`` (Bishop 2006,
-    section 2.3.3)."""
-    lam = np.diag(variances)
+    covariance of ``b ~ N(μ, Λ)``, ``Λ`` ``(n_modes, n_modes)``, observed as ``A b + r``,
+    ``r ~ N(0, noise I)``, ``A`` ``(n_obs, n_modes)``: ``K = Λ Aᵀ (A Λ Aᵀ + σ² I)⁻¹`` and
+    ``Λ - K A Λ`` (Bishop 2006, section 2.3.3)."""
     S = A @ lam @ A.T + noise * np.eye(len(A))
     K = np.linalg.solve(S, A @ lam).T
     cov = lam - K @ A @ lam
@@ -43,27 +52,26 @@ class GroupModel(RequiresFit):
         explain 95 % of the group's variance, the usual choice for statistical models of
         appearance (and never more than ``n_members - 1`` modes); the left-over 5 % is the
         residual ``R``, which sampling omits.
-    density : {"gaussian", "kernel", "duration"}, default "gaussian"
+    density : {"gaussian", "frames", "kernel"}, default "gaussian"
         What ``b`` is drawn from. ``"gaussian"`` is the paper's: the diagonal Gaussian of the
-        members' mean and variance. ``"kernel"`` is a Gaussian kernel density on the members
-        with its variance corrected (Silverman 1986, section 6.4.1): pick a member ``b_i`` at
-        random and draw ``μ + (b_i - μ + h σ z) / sqrt(1 + h²)``, ``z`` standard normal, with
-        Scott's bandwidth ``h = n^(-1/(q + 4))`` for ``n`` members and ``q`` modes. Both have
-        the members' mean and per-mode variance; the kernel density also keeps the shape of
-        their distribution (its third moments shrink by ``(1 + h²)^(-3/2)``, a Gaussian's are
-        0). That shape matters because a piece's share of the frames grows with its
-        duration: in a group of short pieces and one long look-away, the look-away's frames
-        are a third of the group's and carry most of its spread, which a Gaussian spreads
-        over short and long draws alike, narrowing the modes that look-away moves. Drawn
-        pieces then also keep their members' speed through the nodes, which brings the
-        junction/within step ratio nearer the data's own (the Real footage page measures both).
-        ``"duration"`` keeps the Gaussian but takes the piece's duration from the members: it
-        picks a member's duration ``D_i`` at random and draws ``b`` from the Gaussian given
-        that the piece's last timing is ``D_i`` (within the residual the kept modes leave of
-        the members' last timings, as :meth:`conditional` does for a start). The long pieces
-        then come as often as among the members, each with the excursion the Gaussian's
-        regression on duration gives it; :class:`replicate.behaviour.BehaviourModel` chooses
-        it for the groups whose durations are not normal.
+        members' mean and variance. ``"frames"`` is the Gaussian of the members' *frames*: a
+        piece's share of the frames grows with its duration, and in a group of short glances
+        and one long look-away the look-away's frames carry most of the group's spread, which
+        the paper's Gaussian, weighing every member once, spreads over short and long draws
+        alike. Here each member is weighed by its duration ``D_i`` (its last timing): the mean
+        ``μ_f`` and covariance ``C_f`` of ``b`` are the weighted ones, and a draw takes its
+        duration from the members, ``D = D_i + h z`` for a member ``i`` drawn at random
+        (Silverman's rule-of-thumb bandwidth ``h``, reflected at the shortest member), and
+        ``b`` from that Gaussian given that the piece ends at ``D``. The durations then come as
+        among the members, and the generated frames have the members' frames' mean and
+        covariance in ``b``, up to the bandwidth (without it, ``D = D_i`` would put a long
+        member's draws on the member itself, whose weight dominates the regression on
+        duration). ``"kernel"`` is a Gaussian kernel density on the members with its variance
+        corrected (Silverman 1986, section 6.4.1): pick a member ``b_i`` at random and draw
+        ``μ + (b_i - μ + h σ z) / sqrt(1 + h²)``, ``z`` standard normal, with Scott's
+        bandwidth ``h = n^(-1/(q + 4))`` for ``n`` members and ``q`` modes; it has the members'
+        mean and per-mode variance, and keeps the shape of their distribution (its third
+        moments shrink by ``(1 + h²)^(-3/2)``, a Gaussian's are 0).
 
     Attributes
     ----------
@@ -77,13 +85,17 @@ class GroupModel(RequiresFit):
         members draws with ``(n - 1) / n`` of the PCA's ``variances_``.
     b_members_ : (n_kernels, n_modes) ndarray
         The members' parameters, the kernel density's centres; none (0 rows) for a group
-        that draws from its Gaussian (``density="gaussian"``, a single member, or after
-        :meth:`borrow`).
+        that draws from another density (or has a single member, or after :meth:`borrow`).
     bandwidth_ : float
         The kernel density's ``h`` (0 without kernels).
     durations_ : (n_durations,) ndarray
-        The members' last timings (times the time weight), which ``density="duration"`` draws
+        The members' last timings (times the time weight), which ``density="frames"`` draws
         from; none for the other densities, a single member, or after :meth:`borrow`.
+    frame_mean_ : (n_modes,) ndarray
+        ``μ_f``, the duration-weighted mean of the members' ``b`` (``density="frames"``; none
+        where :attr:`durations_` is none).
+    frame_cov_ : (n_modes, n_modes) ndarray
+        ``C_f``, their duration-weighted covariance (none likewise).
     duration_residual_var_ : float
         Mean squared error of the members' last timings as the kept modes reproduce them.
     start_residual_var_ : float
@@ -99,8 +111,8 @@ class GroupModel(RequiresFit):
     References
     ----------
     Paper section 3.4.1, equation (2). B. W. Silverman, *Density Estimation for Statistics and
-    Data Analysis*, Chapman & Hall 1986, sections 4.3.2 (Scott's rule) and 6.4.1 (the smoothed
-    bootstrap with variance correction).
+    Data Analysis*, Chapman & Hall 1986, sections 3.4.2 (the rule-of-thumb bandwidth, equation
+    3.31), 4.3.2 (Scott's rule) and 6.4.1 (the smoothed bootstrap with variance correction).
     """
 
     _fit_call = "fit(X)"
@@ -129,8 +141,15 @@ class GroupModel(RequiresFit):
         kernels = self.density == "kernel" and len(X) > 1 and len(self.b_var_)
         self.b_members_ = b if kernels else np.zeros((0, len(self.b_var_)))
         self.bandwidth_ = float(len(X) ** (-1 / (len(self.b_var_) + 4))) if kernels else 0.0
-        durations = self.density == "duration" and len(X) > 1 and len(self.b_var_)
-        self.durations_ = X[:, -1].copy() if durations else np.zeros(0)
+        self.durations_, self.frame_mean_, self.frame_cov_ = np.zeros(0), np.zeros(0), np.zeros((0, 0))
+        if self.density == "frames" and len(X) > 1 and len(self.b_var_):
+            if not (X[:, -1] > 0).all():
+                raise InputError("density='frames' weighs each member by its duration, the last value of "
+                                 "its vector, which must be positive")
+            w = X[:, -1] / X[:, -1].sum()
+            self.durations_, self.frame_mean_ = X[:, -1].copy(), w @ b
+            dev = b - self.frame_mean_
+            self.frame_cov_ = dev.T @ (dev * w[:, None])
         # what the kept modes miss of the first points, per coordinate, and of the last timing;
         # floored so that the posteriors are defined when the modes reproduce the members exactly
         d = X.shape[1] if start_dims is None else int(start_dims)
@@ -159,8 +178,8 @@ class GroupModel(RequiresFit):
             ``b`` is then drawn from its posterior given ``start = m_0 + A b + r``, where ``A``
             is the first point's rows of the modes and ``r`` the part of the first point the
             kept modes do not model (isotropic, with the members' residual variance
-            :attr:`start_residual_var_`), ``b`` taken as Gaussian whatever the ``density``
-            (the kernel density's own mean and variance): mean ``μ + K (start - m_0 - A μ)``
+            :attr:`start_residual_var_`), ``b`` taken as the members' Gaussian whatever the
+            ``density``: mean ``μ + K (start - m_0 - A μ)``
             and covariance ``Λ - K A Λ`` with ``K = Λ Aᵀ (A Λ Aᵀ + σ² I)⁻¹``. The piece then starts within
             about ``σ`` of ``start``; the caller closes what is left.
 
@@ -179,12 +198,13 @@ class GroupModel(RequiresFit):
         m = 1 if n is None else int(n)
         if start is None and len(self.durations_):
             if self._duration_gain is None:
-                self._duration_gain = _posterior(self.b_var_, self.pca_.components_[:, -1:].T,
+                self._duration_gain = _posterior(self.frame_cov_, self.pca_.components_[:, -1:].T,
                                                  self.duration_residual_var_)
             K, root = self._duration_gain
-            end = self.durations_[rng.integers(len(self.durations_), size=m)]
-            shift = (end - self.pca_.mean_[-1] - self.pca_.components_[:, -1] @ self.b_mean_)[:, None] * K.T
-            v = self.pca_.inverse_transform(self.b_mean_ + shift + rng.standard_normal((m, len(self.b_var_))) @ root.T)
+            D, low = self.durations_, self.durations_.min()
+            end = low + np.abs(D[rng.integers(len(D), size=m)] + duration_bandwidth(D) * rng.standard_normal(m) - low)
+            shift = (end - self.pca_.mean_[-1] - self.pca_.components_[:, -1] @ self.frame_mean_)[:, None] * K.T
+            v = self.pca_.inverse_transform(self.frame_mean_ + shift + rng.standard_normal((m, len(self.b_var_))) @ root.T)
         elif start is None or not len(self.b_var_):
             z = rng.standard_normal((m, len(self.b_var_))) * np.sqrt(self.b_var_)
             if len(self.b_members_):
@@ -208,7 +228,7 @@ class GroupModel(RequiresFit):
         self.pca_.components_, self.pca_.variances_ = other.pca_.components_.copy(), other.pca_.variances_.copy()
         self.b_mean_, self.b_var_ = np.zeros(len(other.b_var_)), other.b_var_.copy()
         self.b_members_, self.bandwidth_ = np.zeros((0, len(self.b_var_))), 0.0
-        self.durations_ = np.zeros(0)
+        self.durations_, self.frame_mean_, self.frame_cov_ = np.zeros(0), np.zeros(0), np.zeros((0, 0))
         self.start_residual_var_ = other.start_residual_var_
         self.duration_residual_var_ = other.duration_residual_var_
         self._gain = self._duration_gain = None
@@ -221,7 +241,7 @@ class GroupModel(RequiresFit):
         d = len(start)
         if self._gain is None or self._gain[0].shape[1] != d:
             A = self.pca_.components_[:, :d].T                                   # (d, n_modes)
-            self._gain = (*_posterior(self.b_var_, A, self.start_residual_var_), A)
+            self._gain = (*_posterior(np.diag(self.b_var_), A, self.start_residual_var_), A)
         K, chol, A = self._gain
         shift = K @ (start - self.pca_.mean_[:d] - A @ self.b_mean_)
         # a start unlike any member's would extrapolate the piece far beyond its group: keep
@@ -239,7 +259,8 @@ class GroupModel(RequiresFit):
         return {**self.pca_.to_arrays(prefix + "pca_"),
                 prefix + "b_mean": self.b_mean_, prefix + "b_var": self.b_var_,
                 prefix + "b_members": self.b_members_, prefix + "bandwidth": np.array(self.bandwidth_),
-                prefix + "durations": self.durations_,
+                prefix + "durations": self.durations_, prefix + "frame_mean": self.frame_mean_,
+                prefix + "frame_cov": self.frame_cov_,
                 prefix + "duration_residual_var": np.array(self.duration_residual_var_),
                 prefix + "density": np.array(self.density),
                 prefix + "n_members": np.array(self.n_members_),
@@ -264,6 +285,8 @@ class GroupModel(RequiresFit):
         model.n_members_ = int(arrays[prefix + "n_members"])
         model.start_residual_var_ = float(arrays[prefix + "start_residual_var"])
         model.durations_ = np.asarray(arrays[prefix + "durations"], float)
+        model.frame_mean_ = np.asarray(arrays[prefix + "frame_mean"], float)
+        model.frame_cov_ = np.asarray(arrays[prefix + "frame_cov"], float)
         model.duration_residual_var_ = float(arrays[prefix + "duration_residual_var"])
         model._gain = model._duration_gain = None
         return model

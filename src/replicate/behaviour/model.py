@@ -18,7 +18,7 @@ from .subtrajectory import extract_subtrajectories, piece_to_frames
 from .validity import check_model
 from .vlmm import VLMM
 
-__all__ = ["BehaviourModel", "JUNCTIONS", "PAPER", "default_group_band", "default_group_density", "default_n_groups",
+__all__ = ["BehaviourModel", "JUNCTIONS", "PAPER", "default_group_band", "default_n_groups",
            "default_p_min", "default_timing_floor", "step_autocorrelation"]
 
 _KIND = "BehaviourModel"
@@ -38,9 +38,6 @@ TIME_SCALE = 0.1
 #: the new piece alone took the previous one's velocity); longer windows bend the pieces further
 #: from their data.
 SMOOTH_FRAMES = 4
-#: Members a group needs, and the level at which Shapiro-Wilk must reject normal durations, for
-#: its pieces to take their durations from the members (:func:`default_group_density`).
-DURATION_TEST_MEMBERS, DURATION_TEST_LEVEL = 8, 0.01
 #: Frequency (Hz) below which the groups model a trajectory whose frame steps are noise
 #: (:func:`default_group_band`): the jitter claim's 5 Hz, or a fifth of the frame rate for
 #: slower videos.
@@ -51,8 +48,6 @@ PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0, "gr
          "timing_floor": 0.0}
 #: How generated pieces meet (see :meth:`BehaviourModel.sample`).
 JUNCTIONS = ("smooth", "early", "linear", "condition", "none")
-#: What ``BehaviourModel(group_density=...)`` accepts: a group density, or "auto".
-GROUP_DENSITIES = DENSITIES + ("auto",)
 
 
 #: The spreads (RMS distance of the frames to their mean) a trajectory may have: squared, and
@@ -177,43 +172,6 @@ def _low_passed(Y: np.ndarray, fps: float, band: float, lengths: np.ndarray) -> 
     return out
 
 
-def default_group_density(durations: np.ndarray) -> str:
-    """A group's density from its members' durations: ``"duration"`` where they are not normal,
-    ``"gaussian"`` (the paper's) elsewhere.
-
-    A Gaussian's durations are symmetric about their mean, and the excursion that goes with a
-    duration is its linear regression. Measured durations are often skewed: a group of short
-    glances and one long look-away. There the Gaussian draws as many long pieces as short
-    ones, of middling excursion, and the look-away's frames (a third of the group's, and most
-    of its spread) are lost: on the real clip ``cap12_edit`` modes 4 and 5 spread 0.71 and 0.79
-    times as wide as the data. So a group of at least :data:`DURATION_TEST_MEMBERS` members
-    whose durations Shapiro-Wilk's test rejects as normal at :data:`DURATION_TEST_LEVEL` takes
-    each piece's duration from a member (:class:`replicate.behaviour.groups.GroupModel`,
-    ``density="duration"``). Groups with durations a Gaussian fits keep the paper's model: on
-    V1, whose groups pass, drawing every group's durations from its members put its held-out
-    position below that without residuals and raised its junction/within step ratio from
-    1.15 to 1.41.
-
-    Parameters
-    ----------
-    durations : (n_members,) ndarray
-        The members' durations (any unit).
-
-    Examples
-    --------
-    >>> default_group_density(np.r_[np.full(9, 0.4), 3.0] + np.arange(10) * 0.01)
-    'duration'
-    >>> default_group_density(np.linspace(0.3, 0.5, 10))
-    'gaussian'
-    """
-    from scipy.stats import shapiro
-
-    durations = np.asarray(durations, float)
-    if len(durations) < DURATION_TEST_MEMBERS or np.ptp(durations) == 0:
-        return "gaussian"
-    return "duration" if shapiro(durations).pvalue < DURATION_TEST_LEVEL else "gaussian"
-
-
 def _plain(settings: dict) -> dict:
     """``settings`` with numpy scalars turned into the Python values JSON can hold."""
     return {k: v.item() if isinstance(v, np.generic) else v for k, v in settings.items()}
@@ -282,12 +240,16 @@ class BehaviourModel(RequiresFit):
         concatenation is ``time_weight=1``.
     group_components : int or float, default 0.95
         Modes kept by each group's PCA (see :class:`replicate.behaviour.groups.GroupModel`).
-    group_density : {"auto", "gaussian", "kernel", "duration"}, default "auto"
+    group_density : {"frames", "gaussian", "kernel"}, default "frames"
         What each group draws its PCA parameters from (see
-        :class:`replicate.behaviour.groups.GroupModel`): the paper's Gaussian; a kernel
-        density on the members with the same mean and variance; or the Gaussian given a
-        member's duration, which keeps the long pieces' share of a group's spread. "auto"
-        chooses per group, from its members' durations (:func:`default_group_density`).
+        :class:`replicate.behaviour.groups.GroupModel`): the Gaussian of the members' frames
+        (each member weighed by its duration), with durations drawn from the members', so
+        that a group's long pieces keep their share of its frames and of its spread; the
+        paper's Gaussian, each member weighed once; or a kernel density on the members with
+        the same mean and variance. On the real clip ``cap12_edit`` the paper's Gaussian
+        spread mode 4 0.72 times as wide as the data (a 74-frame look-away, one of a group's
+        20 members, carries 40% of that mode's squared spread), and its dlib landmarks' mode 5
+        0.56 times.
     timing_floor : float, optional
         The smallest time step of a generated piece, as a fraction of its mean step, in
         ``[0, 1)`` (see :func:`replicate.behaviour.subtrajectory.piece_to_frames`). Default:
@@ -377,7 +339,7 @@ class BehaviourModel(RequiresFit):
 
     def __init__(self, n_groups: int | None = None, n_neighbours: int | None = None, every: int | None = None,
                  n_samples: int = 50, time_weight: float | None = None, group_components: int | float = 0.95,
-                 group_density: str = "auto", timing_floor: float | None = None, max_depth: int = 4,
+                 group_density: str = "frames", timing_floor: float | None = None, max_depth: int = 4,
                  p_min: float | None = None, epsilon: float | None = None,
                  divergence: str = "matusita", gamma_min: float = 0.0, residual_process: bool = True,
                  group_band: float | None = None, junction: str = "smooth"):
@@ -436,8 +398,8 @@ class BehaviourModel(RequiresFit):
         Y, fps = as_trajectory(Y), check_fps(fps)
         lengths = sequence_lengths(lengths, len(Y))
         check_scale(Y)
-        if self.group_density not in GROUP_DENSITIES:
-            raise InputError(f"group_density={self.group_density!r} must be one of {GROUP_DENSITIES}")
+        if self.group_density not in DENSITIES:
+            raise InputError(f"group_density={self.group_density!r} must be one of {DENSITIES}")
         if self.group_band is not None and (isinstance(self.group_band, bool) or not isinstance(self.group_band, (int, float))
                                             or not 0 <= self.group_band < fps / 2):
             raise InputError(f"group_band={self.group_band!r} must be 0 (every frequency) or a frequency in Hz "
@@ -478,10 +440,8 @@ class BehaviourModel(RequiresFit):
         self.timing_floor_ = (default_timing_floor(sub.delta) if self.timing_floor is None
                               else float(self.timing_floor))
         vectors = sub.vectors(self.time_weight_)
-        densities = [default_group_density(sub.delta[grouping.labels == k, -1]) if self.group_density == "auto"
-                     else self.group_density for k in range(K)]
-        groups = [GroupModel(self.group_components, densities[k]).fit(vectors[grouping.labels == k],
-                                                                      start_dims=Y.shape[1])
+        groups = [GroupModel(self.group_components, self.group_density).fit(vectors[grouping.labels == k],
+                                                                            start_dims=Y.shape[1])
                   for k in range(K)]
         # a one-member group varies its member as the nearest group with members varies: on the
         # 317-frame V1 replaying it verbatim put 5% of the generated frames on training frames
@@ -741,6 +701,10 @@ class BehaviourModel(RequiresFit):
         if unknown:
             raise InputError(f"params has settings this version does not know ({', '.join(map(str, unknown))}): "
                              "the archive was written by another version; fit the model again")
+        if meta["params"].get("group_density") not in DENSITIES:
+            raise InputError(f"params.group_density is {meta['params'].get('group_density')!r}, which this version "
+                             f"does not know (it knows {', '.join(DENSITIES)}): the archive was written by another "
+                             "version; fit the model again")
         model = cls(**meta["params"])
         model.segmentation_ = Segmentation(**{k[4:]: v for k, v in arrays.items() if k.startswith("seg_")},
                                            **meta["segmentation"])

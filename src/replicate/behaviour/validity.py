@@ -59,7 +59,17 @@ def _group(g, k: int, n_features: int) -> None:
     _array(g.b_var_, p + "b_var", (len(g.b_var_),), low=0)
     _array(g.b_members_, p + "b_members", (None, len(g.b_var_)))
     _number(g.bandwidth_, p + "bandwidth", 0)
-    _array(g.durations_, p + "durations", (None,), low=0)
+    durations = _array(g.durations_, p + "durations", (None,), low=0)
+    _need(not len(durations) or (len(durations) == g.n_members_ and durations.min() > 0), p + "durations",
+          f"must be none or the {g.n_members_} members' positive durations")
+    q = len(g.frame_mean_)
+    _need(q == (len(g.b_var_) if len(durations) else 0), p + "frame_mean",
+          f"must hold one value per mode ({len(g.b_var_)}) where durations are drawn, and none elsewhere")
+    _array(g.frame_mean_, p + "frame_mean", (q,))
+    cov = _array(g.frame_cov_, p + "frame_cov", (q, q))
+    _need(np.allclose(cov, cov.T), p + "frame_cov", "must be symmetric")
+    w = np.linalg.eigvalsh(cov) if q else np.zeros(0)
+    _need(w.min(initial=0) >= -1e-9 * np.abs(w).max(initial=0), p + "frame_cov", "must be positive semi-definite")
     _number(g.start_residual_var_, p + "start_residual_var", 0)
     _number(g.duration_residual_var_, p + "duration_residual_var", 0)
 
@@ -88,12 +98,13 @@ def check_model(model) -> None:
     InputError
         Naming the first field that is not, and what it must be.
     """
-    from .model import GROUP_DENSITIES, JUNCTIONS
+    from .groups import DENSITIES
+    from .model import JUNCTIONS
 
     params = model.get_params()
     _need(params["junction"] in JUNCTIONS, "params.junction", f"is {params['junction']!r}: must be one of {JUNCTIONS}")
-    _need(params["group_density"] in GROUP_DENSITIES, "params.group_density",
-          f"is {params['group_density']!r}: must be one of {GROUP_DENSITIES}")
+    _need(params["group_density"] in DENSITIES, "params.group_density",
+          f"is {params['group_density']!r}: must be one of {DENSITIES}")
     _whole(params["n_samples"], "params.n_samples", 2)
     _number(model.fps_, "fps", *FPS_RANGE)
     _whole(model.d_, "d", 1)
