@@ -159,6 +159,23 @@ def noise_member(workdir: Path, draw: int) -> dict:
     return out
 
 
+def _claim(workdir: Path) -> None:
+    """Stamp ``workdir`` with the code that records into it, or refuse it if it holds runs of
+    other code: a resumed record must not mix them with this code's."""
+    from replicate.hashing import file_digest, json_key, sources_digest
+    from replicate.io import write_text_atomic
+
+    code = json_key(sources=sources_digest(ROOT / "src" / "replicate"), script=file_digest(__file__),
+                    templates=[file_digest(p) for p in sorted((ROOT / "src" / "replicate" / "templates").iterdir())])
+    stamp = workdir / "code.txt"
+    if stamp.is_file() and stamp.read_text().strip() == code:
+        return
+    if stamp.is_file() or (workdir.is_dir() and any(workdir.iterdir())):
+        sys.exit(f"{workdir} holds runs of other code (or of none stamped): remove it, or pass an empty --workdir")
+    workdir.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(stamp, code + "\n")
+
+
 def record(workdir: Path) -> dict:
     """Run the reference and every ensemble member in ``workdir``; the recorded table's content."""
     import numpy as np
@@ -166,6 +183,7 @@ def record(workdir: Path) -> dict:
     from replicate.findings import Z_TOLERANCE, across_machines, deviations
 
     workdir = Path(workdir)
+    _claim(workdir)
     done = lambda sub: all((sub / "results" / s / "results.json").is_file() for s, _, _ in VIDEOS)
     # a member whose results are in the folder already is read, so that an interrupted record resumes
     members = {"reference": load(workdir / "reference") if done(workdir / "reference") else run(workdir / "reference")}
