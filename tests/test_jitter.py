@@ -66,28 +66,30 @@ def known_sample():
     return known.sample(6000, rng=1)[0]
 
 
-#: Measurement noise at which the default keeps 0.55-0.65 of the data's power above 5 Hz: the
-#: steps are still positively correlated (0.4-0.6), so the groups model every frequency, and the
-#: drawn pieces and the junctions' blends carry less of the noise than the data have. Fitted to
-#: the band below 5 Hz (group_band=5) the same data keep 0.96-1.03, but the book's AAM rows lose
-#: held-out speed with it (0.011-0.026): the rule that tells noise from motion there is issue 29's.
-_MODERATE = "issue 29: between 10% and 20% noise the default keeps 0.55-0.65 of the power above 5 Hz"
+#: At 10% measurement noise the steps are still positively correlated (0.41), so the groups model
+#: every frequency, and the default keeps 0.63-0.65 of the data's power above 5 Hz. Split there, the
+#: data's power above 5 Hz is 0.48 in the groups' reconstructions and 0.32 in their misfits, and
+#: 0.2 in twice their covariance, which misfits drawn apart from the pieces lose; the smooth
+#: junctions take another 0.16 off the pieces. Fitted to the band below 5 Hz the same data keep
+#: 0.96-1.02, but the book's AAM rows lose held-out speed with it (0.011-0.026): the rule that
+#: tells noise from motion there is issue 29's.
+_MODERATE = "issue 29: at 10% noise the default keeps 0.63-0.65 of the power above 5 Hz"
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("level", [0.05, pytest.param(0.1, marks=pytest.mark.xfail(reason=_MODERATE, strict=True)),
-                                   pytest.param(0.2, marks=pytest.mark.xfail(reason=_MODERATE, strict=True)), 0.3])
+                                   0.2, 0.3])
 def test_the_default_keeps_the_high_frequencies_of_noisy_data(known_sample, level):
     """A known model's trajectory plus white measurement noise of ``level`` times each
     parameter's spread. The default generation keeps its acceleration power above 5 Hz within
     the jitter claim's 0.7-1.3 (measured, seeds 3-4: 0.90-0.95 at 5%, where the steps carry the
-    motion and the groups every frequency; 0.96-0.98 at 30%, where the steps are noise and the
-    groups model the band below 5 Hz; at 10% and 20% it does not, see ``_MODERATE``); the noise
+    motion and the groups every frequency; about 1 at 20% and 30%, where the steps are noise and
+    the groups model the band below 5 Hz; at 10% it does not, see ``_MODERATE``); the noise
     added once more on top lands above 1.3 (1.6-2.0), so the band tells a doubled noise apart."""
     sd = level * known_sample.std(axis=0)
     Y = known_sample + sd * np.random.default_rng(2).standard_normal(known_sample.shape)
     model = BehaviourModel().fit(Y, FPS)
-    assert model.group_band_ == (5.0 if level == 0.3 else 0.0)
+    assert model.group_band_ == (5.0 if level >= 0.2 else 0.0)
     for seed in (3, 4):
         X = model.sample(6000, rng=seed)[0]
         twice = X + sd * np.random.default_rng(seed).standard_normal(X.shape)
