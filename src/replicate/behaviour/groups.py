@@ -197,12 +197,13 @@ class GroupModel(RequiresFit):
         rng = np.random.default_rng(rng)
         m = 1 if n is None else int(n)
         if start is None and len(self.durations_):
+            # the gain, the root and the bandwidth are the same for every draw (one per piece)
             if self._duration_gain is None:
-                self._duration_gain = _posterior(self.frame_cov_, self.pca_.components_[:, -1:].T,
-                                                 self.duration_residual_var_)
-            K, root = self._duration_gain
+                self._duration_gain = (*_posterior(self.frame_cov_, self.pca_.components_[:, -1:].T,
+                                                   self.duration_residual_var_), duration_bandwidth(self.durations_))
+            K, root, h = self._duration_gain
             D, low = self.durations_, self.durations_.min()
-            end = low + np.abs(D[rng.integers(len(D), size=m)] + duration_bandwidth(D) * rng.standard_normal(m) - low)
+            end = low + np.abs(D[rng.integers(len(D), size=m)] + h * rng.standard_normal(m) - low)
             shift = (end - self.pca_.mean_[-1] - self.pca_.components_[:, -1] @ self.frame_mean_)[:, None] * K.T
             v = self.pca_.inverse_transform(self.frame_mean_ + shift + rng.standard_normal((m, len(self.b_var_))) @ root.T)
         elif start is None or not len(self.b_var_):
