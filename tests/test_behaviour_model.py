@@ -217,6 +217,15 @@ def test_the_groups_model_the_band_below_5_hz_where_the_steps_are_noise(source):
         BehaviourModel(group_band=13).fit(Y, FPS)
 
 
+def test_a_cut_splits_the_sequence_it_falls_in():
+    from replicate.behaviour.model import _split_sequences
+
+    for lengths, n, head, tail in (([10], 6, [6], [4]), ([5, 5], 5, [5], [5]), ([5, 5], 6, [5, 1], [4]),
+                                   ([3, 4, 5], 2, [2], [1, 4, 5]), ([3, 4, 5], 12, [3, 4, 5], [])):
+        got = _split_sequences(np.array(lengths), n)
+        assert [g.tolist() for g in got] == [head, tail] and all(g.dtype.kind == "i" for g in got)
+
+
 def test_no_residuals_means_no_misfits(model, plain_model):
     """junction="none" is equation 2 with R = 0: the same trajectory with or without the misfits."""
     np.testing.assert_array_equal(model.sample_pieces(500, rng=2, junction="none")[0],
@@ -417,6 +426,7 @@ def test_settings_come_from_the_data_and_the_paper_preset_stays():
 
     assert [default_n_groups(n) for n in (1, 9, 10, 33, 59, 60, 2000)] == [1, 2, 2, 6, 11, 12, 12]
     assert default_p_min(30) == pytest.approx(0.1) and default_p_min(5000) == 0.01
+    assert default_p_min(2) == default_p_min(1) == 1.0      # a probability, even below 3 labels
     Y = behaviour_source(600, seed=2)[0]
     fitted = BehaviourModel(n_neighbours=N_NEIGHBOURS // 3).fit(Y, FPS)
     n = len(fitted.pieces_)
@@ -425,6 +435,15 @@ def test_settings_come_from_the_data_and_the_paper_preset_stays():
     assert paper.time_weight_ == 1.0 and paper.vlmm_.p_min == 0.01 and paper.n_groups_ == 5
     assert all(g.density == "gaussian" and not len(g.b_members_) for g in paper.groups_)
     assert paper.timing_floor_ == 0.0
+
+
+def test_a_trajectory_of_two_pieces_fits_and_generates():
+    """Two pieces give P_min = 3 / 2 by the count rule; it is held to 1, so a 40-frame clip fits."""
+    Y = behaviour_source(40, seed=2)[0]
+    model = BehaviourModel().fit(Y, FPS)
+    assert len(model.pieces_) == 2 and model.vlmm_.p_min == 1.0
+    X, labels = model.sample(200, rng=0)
+    assert X.shape == (200, Y.shape[1]) and np.isfinite(X).all() and set(labels) <= set(range(model.n_groups_))
 
 
 def test_the_timing_floor_comes_from_the_training_pieces(source, tmp_path):
