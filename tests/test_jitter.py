@@ -70,9 +70,9 @@ def known_sample():
 
 def test_a_held_out_check_finds_the_noise_that_the_steps_do_not_show(known_sample):
     """At 10% measurement noise the frame steps still carry the motion (lag-1 autocorrelation
-    +0.41), yet the groups fitted below 5 Hz score higher held out (measured: +0.0085 +- 0.0024
+    +0.41), yet the groups fitted below 5 Hz score higher held out (measured: +0.0072 +- 0.0005
     over 4 seeds), so the default takes the band; on the noiseless sample every frequency scores
-    higher (-0.015 +- 0.001) and the groups keep it. The check is seeded: it gives the same."""
+    higher (-0.016 +- 0.0005) and the groups keep it. The check is seeded: it gives the same."""
     noisy = known_sample + 0.1 * known_sample.std(axis=0) * np.random.default_rng(2).standard_normal(known_sample.shape)
     params = BehaviourModel().get_params()
     assert step_autocorrelation(noisy) > 0.3

@@ -160,9 +160,10 @@ def band_gain(Y: np.ndarray, fps: float, band: float, lengths=None, n_seeds: int
     """What fitting the groups below ``band`` Hz gains over every frequency, held out.
 
     Both models, with the settings ``params`` of :class:`BehaviourModel` and the same nodes, learn
-    from the first :data:`BAND_TRAIN_SHARE` of ``Y``; each generates as many frames as the rest
-    holds with the seeds ``0 .. n_seeds - 1``, scored against the rest by the mean of the position
-    and speed overlaps (:func:`replicate.compare.compare`).
+    from the first :data:`BAND_TRAIN_SHARE` of ``Y``; each generates ``len(Y)`` frames (as
+    :func:`replicate.evaluation.evaluate` does) with the seeds ``0 .. n_seeds - 1``, scored
+    against the rest by the mean of the position and speed overlaps
+    (:func:`replicate.compare.compare`).
 
     Parameters
     ----------
@@ -192,7 +193,7 @@ def band_gain(Y: np.ndarray, fps: float, band: float, lengths=None, n_seeds: int
     scores = []
     for b in (0.0, band):
         model = BehaviourModel(**{**params, "group_band": b}).fit(Y[:n], fps, head_lengths, segmentation=seg)
-        held = [compare(Y[n:], model.sample(len(Y) - n, rng=seed)[0], lengths=tail_lengths) for seed in range(n_seeds)]
+        held = [compare(Y[n:], model.sample(len(Y), rng=seed)[0], lengths=tail_lengths) for seed in range(n_seeds)]
         scores.append([(c["position"].mu + c["speed"].mu) / 2 for c in held])
     gain = np.subtract(scores[1], scores[0])
     return float(gain.mean()), float(gain.std(ddof=1) / np.sqrt(n_seeds))
