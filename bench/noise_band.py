@@ -4,8 +4,7 @@ noise, generated with the groups on every frequency, on the band below 5 Hz, and
 The known model is the paper's Gaussian groups fitted to an action grammar (as in
 ``tests/test_jitter.py``); its 6000-frame sample gets noise of each ``--levels`` times each
 parameter's spread. Printed per level and band: the steps' lag-1 autocorrelation (the default
-fits the groups to the band below 5 Hz where it is negative, and where a held-out check says so
-elsewhere: ``default_group_band``), the acceleration power above 5 Hz
+fits the groups to the band below 5 Hz where it is negative), the acceleration power above 5 Hz
 of the generated trajectories against the data's (target 0.7-1.3), and the speed overlap with the
 data, over ``--seeds``.
 

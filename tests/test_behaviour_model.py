@@ -217,15 +217,6 @@ def test_the_groups_model_the_band_below_5_hz_where_the_steps_are_noise(source):
         BehaviourModel(group_band=13).fit(Y, FPS)
 
 
-def test_a_cut_splits_the_sequence_it_falls_in():
-    from replicate.behaviour.model import _split_sequences
-
-    for lengths, n, head, tail in (([10], 6, [6], [4]), ([5, 5], 5, [5], [5]), ([5, 5], 6, [5, 1], [4]),
-                                   ([3, 4, 5], 2, [2], [1, 4, 5]), ([3, 4, 5], 12, [3, 4, 5], [])):
-        got = _split_sequences(np.array(lengths), n)
-        assert [g.tolist() for g in got] == [head, tail] and all(g.dtype.kind == "i" for g in got)
-
-
 def test_no_residuals_means_no_misfits(model, plain_model):
     """junction="none" is equation 2 with R = 0: the same trajectory with or without the misfits."""
     np.testing.assert_array_equal(model.sample_pieces(500, rng=2, junction="none")[0],

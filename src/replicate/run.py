@@ -156,9 +156,10 @@ class VideoRun:
         settings = self.evaluation.params
         n = min(len(self.Y), max(1, round(seconds * self.fps)))
         if pose:
+            ours = self.models["ours"]    # its nodes and its band: the pose adds dimensions, no choices
             moving = generate_with_pose(self.Y, self.tracked.result.T, self.fps, n, settings["seed"],
-                                        junction=settings["junction"], segmentation=self.models["ours"].segmentation_,
-                                        n_groups=self.settings.get("n_groups"))
+                                        junction=settings["junction"], segmentation=ours.segmentation_,
+                                        n_groups=self.settings.get("n_groups"), group_band=ours.group_band_)
             shown = {m: moving[m] for m in RENDERED if m in moving}
         else:
             shown = {m: (self.generated[m][:n], None) for m in RENDERED if m in self.generated}

@@ -18,7 +18,7 @@ from .subtrajectory import extract_subtrajectories, piece_to_frames
 from .validity import check_model
 from .vlmm import VLMM
 
-__all__ = ["BehaviourModel", "JUNCTIONS", "PAPER", "band_gain", "default_group_band", "default_n_groups",
+__all__ = ["BehaviourModel", "JUNCTIONS", "PAPER", "default_group_band", "default_n_groups",
            "default_p_min", "default_timing_floor", "step_autocorrelation"]
 
 _KIND = "BehaviourModel"
@@ -42,9 +42,6 @@ SMOOTH_FRAMES = 4
 #: (:func:`default_group_band`): the jitter claim's 5 Hz, or a fifth of the frame rate for
 #: slower videos.
 GROUP_BAND = 5.0
-#: The held-out check of the band (:func:`band_gain`): its seeds, and the share of the frames it
-#: learns from (the rest scores, as :func:`replicate.evaluation.evaluate`'s split does).
-BAND_SEEDS, BAND_TRAIN_SHARE = 4, 0.6
 #: The paper's fixed settings, the raw timings of its sub-trajectory vectors, its Gaussian groups, and
 #: generated timings made monotone by their running maximum.
 PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0, "group_density": "gaussian",
@@ -145,92 +142,22 @@ def step_autocorrelation(Y: np.ndarray, lengths=None) -> float:
     return float((step[pairs + 1] * step[pairs]).sum() / var)
 
 
-def _split_sequences(lengths: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """The sequence lengths of a trajectory's first ``n`` frames and of the rest (a sequence the
-    cut falls in is split in two)."""
-    ends = np.cumsum(lengths)
-    cut = int(np.searchsorted(ends, n, side="right"))
-    head = np.r_[lengths[:cut], n - (ends[cut - 1] if cut else 0)]
-    tail = np.r_[ends[cut] - n if cut < len(lengths) else 0, lengths[cut + 1:]]
-    return head[head > 0].astype(int), tail[tail > 0].astype(int)
-
-
-def band_gain(Y: np.ndarray, fps: float, band: float, lengths=None, n_seeds: int = BAND_SEEDS,
-              **params) -> tuple[float, float]:
-    """What fitting the groups below ``band`` Hz gains over every frequency, held out.
-
-    Both models, with the settings ``params`` of :class:`BehaviourModel` and the same nodes, learn
-    from the first :data:`BAND_TRAIN_SHARE` of ``Y``; each generates ``len(Y)`` frames (as
-    :func:`replicate.evaluation.evaluate` does) with the seeds ``0 .. n_seeds - 1``, scored
-    against the rest by the mean of the position and speed overlaps
-    (:func:`replicate.compare.compare`).
-
-    Parameters
-    ----------
-    Y : (n_frames, d) ndarray
-    fps, band : float
-    lengths : (n_sequences,) int ndarray, optional
-    n_seeds : int
-        At least 2.
-
-    Returns
-    -------
-    gain, se : float
-        The band's score minus every frequency's, mean over the seeds, and its standard error
-        (the seeds are paired: the same seed for both).
-
-    Raises
-    ------
-    InputError
-        Where the first share or the rest is too short to fit or to score.
-    """
-    from ..compare import compare
-
-    Y = np.asarray(Y, float)
-    n = int(round(BAND_TRAIN_SHARE * len(Y)))
-    head_lengths, tail_lengths = _split_sequences(sequence_lengths(lengths, len(Y)), n)
-    seg = segment(Y[:n], params.get("n_neighbours"), params.get("every"))
-    scores = []
-    for b in (0.0, band):
-        model = BehaviourModel(**{**params, "group_band": b}).fit(Y[:n], fps, head_lengths, segmentation=seg)
-        held = [compare(Y[n:], model.sample(len(Y), rng=seed)[0], lengths=tail_lengths) for seed in range(n_seeds)]
-        scores.append([(c["position"].mu + c["speed"].mu) / 2 for c in held])
-    gain = np.subtract(scores[1], scores[0])
-    return float(gain.mean()), float(gain.std(ddof=1) / np.sqrt(n_seeds))
-
-
-def default_group_band(Y: np.ndarray, fps: float, lengths=None, **params) -> float:
+def default_group_band(Y: np.ndarray, fps: float, lengths=None) -> float:
     """The band (Hz) the groups model, from the data: below :data:`GROUP_BAND` (at most a fifth
-    of ``fps``) where measurement noise rather than motion sets the trajectory's high
-    frequencies, and 0 (every frequency, the paper's) elsewhere.
+    of ``fps``) where the trajectory's frame steps are negatively correlated
+    (:func:`step_autocorrelation`), so that measurement noise rather than motion sets its
+    high frequencies; 0 (every frequency) elsewhere.
 
-    Noise is known to set them where the frame steps are negatively correlated
-    (:func:`step_autocorrelation`): each step undoes the last. Where they are positively
-    correlated, motion carries from frame to frame, but noise may still be much of the detail,
-    so a held-out check decides (:func:`band_gain`, with the model's settings ``params``): the
-    band is taken where it scores higher by more than :data:`replicate.findings.Z_VERDICT`
-    standard errors over the seeds, the book's rule for a claim that holds. A trajectory too
-    short for the check keeps every frequency.
-
-    Fitted to noisy frames, a group's kept modes absorb part of the noise, and drawn pieces do
-    not give it back together with the misfits: on a known model's trajectory plus white noise
-    of 10% of the spread (steps +0.41) the generated behaviour had 0.63-0.65 of the data's
-    power above 5 Hz, and at 30% (-0.26) 0.48. With the groups below 5 Hz the misfits, taken
-    against the frames themselves, carry the whole of the detail: 0.96-1.02. The book's AAM
-    trajectories (+0.12 to +0.68) keep most of their detail in the groups: fitted below 5 Hz,
-    V1, V2 and the real clips lost up to 0.026 of held-out speed overlap, and the check keeps
-    them on every frequency.
+    Fitted to noisy frames, a group's kept modes absorb part of the noise, which drawn pieces
+    do not give back: on a known model's trajectory plus white noise of 30% of the spread
+    (step autocorrelation -0.26) the generated behaviour had 0.48 of the data's power above
+    5 Hz. With the groups fitted below 5 Hz, the misfits carry the whole of the detail, and it
+    had 0.96; on the dlib landmark trajectories of the real clips (-0.19, -0.23) the held-out
+    speed overlap rose from 0.895 to 0.903 and from 0.869 to 0.891. The AAM trajectories of
+    the book's videos (+0.12 to +0.68) keep their detail in the groups: fitted below 5 Hz, they
+    lost 0.011-0.026 of held-out speed overlap.
     """
-    from ..findings import Z_VERDICT, verdict
-
-    band = min(GROUP_BAND, fps / 5)
-    if step_autocorrelation(Y, lengths) < 0:
-        return band
-    try:
-        gain, se = band_gain(Y, fps, band, lengths, **params)
-    except InputError:
-        return 0.0
-    return band if verdict(gain, se, Z_VERDICT) == "holds" else 0.0
+    return min(GROUP_BAND, fps / 5) if step_autocorrelation(Y, lengths) < 0 else 0.0
 
 
 def _low_passed(Y: np.ndarray, fps: float, band: float, lengths: np.ndarray) -> np.ndarray:
@@ -354,8 +281,8 @@ class BehaviourModel(RequiresFit):
         The frequencies (Hz) the groups model: they are fitted to the trajectory passed
         through a low-pass at ``group_band`` Hz, and the members' misfits, taken against the
         trajectory itself, carry what lies above. 0 fits them to every frequency. Default: from
-        the data, :func:`default_group_band` (5 Hz where measurement noise sets the high
-        frequencies, by the frame steps' correlation or a held-out check, else 0).
+        the data, :func:`default_group_band` (5 Hz where the frame steps are negatively
+        correlated, as measurement noise makes them, else 0).
     junction : {"smooth", "early", "linear", "condition", "none"}, default "smooth"
         How :meth:`sample`'s pieces meet (see :meth:`sample_pieces`).
 
@@ -506,8 +433,7 @@ class BehaviourModel(RequiresFit):
                              "n_neighbours (more nodes), or pass a longer trajectory")
         p_min = default_p_min(len(pieces)) if self.p_min is None else self.p_min
         epsilon = default_p_min(len(pieces)) if self.epsilon is None else self.epsilon
-        self.group_band_ = (default_group_band(Y, fps, lengths, **self.get_params()) if self.group_band is None
-                            else float(self.group_band))
+        self.group_band_ = default_group_band(Y, fps, lengths) if self.group_band is None else float(self.group_band)
         shapes = _low_passed(Y, fps, self.group_band_, lengths) if self.group_band_ > 0 else Y
         sub = extract_subtrajectories(shapes, pieces, fps, self.n_samples)
         grouping = group_subtrajectories(sub.s.reshape(len(pieces), -1), K)
