@@ -1,10 +1,10 @@
-"""Tests of the baselines' generator interface (AR(2) and the i.i.d. floor)."""
+"""Tests of the baselines' generator interface (AR(2), the i.i.d. floor and VAR(p))."""
 
 import numpy as np
 import pytest
 
 from replicate.ar import fit_ar2
-from replicate.baselines import AR2, GaussianIID
+from replicate.baselines import AR2, VAR, GaussianIID, default_max_order
 from replicate.errors import InputError, NotFittedError
 from replicate.generators import BASELINES
 
@@ -40,7 +40,7 @@ def test_iid_draws_independent_frames_of_the_data_moments():
     assert abs(lag1) < 0.03                       # no dynamics
 
 
-@pytest.mark.parametrize("cls", list(BASELINES.values()))
+@pytest.mark.parametrize("cls", [*BASELINES.values(), VAR])
 def test_every_baseline_shares_the_interface_and_round_trips(cls, tmp_path):
     Y = trajectory()
     model = cls()
@@ -60,3 +60,56 @@ def test_every_baseline_shares_the_interface_and_round_trips(cls, tmp_path):
 def test_an_unknown_start_is_refused():
     with pytest.raises(InputError, match="start='first'"):
         AR2(start="first").fit(trajectory(), FPS)
+
+
+def simulate_var3(n=6000, seed=0):
+    """A stable VAR(3) in two dimensions with a constant, and its coefficients ``(3, 2, 2)``."""
+    A = np.array([[[0.5, 0.1], [0.0, 0.4]], [[0.2, 0.0], [0.1, 0.2]], [[-0.3, 0.05], [0.0, 0.25]]])
+    c = np.array([0.1, -0.2])
+    rng = np.random.default_rng(seed)
+    Y = np.zeros((n + 100, 2))
+    for t in range(3, n + 100):
+        Y[t] = c + sum(A[i] @ Y[t - 1 - i] for i in range(3)) + 0.5 * rng.standard_normal(2)
+    return Y[100:], A, c
+
+
+def test_var_recovers_the_order_and_coefficients_of_a_var3():
+    """The order AIC chooses is the true 3, as statsmodels' own selection on the same data, and
+    every coefficient lies within 4 of the estimator's standard errors of the truth."""
+    from statsmodels.tsa.api import VAR as StatsmodelsVAR
+
+    Y, A, c = simulate_var3()
+    var = VAR().fit(Y, FPS)
+    assert var.max_order_ == default_max_order(len(Y), 2) == 10
+    assert var.order_ == 3 == StatsmodelsVAR(Y).select_order(var.max_order_, trend="c").selected_orders["aic"]
+    se = StatsmodelsVAR(Y).fit(3, trend="c").stderr        # (1 + 3 d, d): the constant, then lag by lag
+    assert np.all(np.abs(var.intercept_ - c) < 4 * se[0])
+    for i in range(3):
+        assert np.all(np.abs(var.coefs_[i] - A[i]) < 4 * se[1 + 2 * i:3 + 2 * i].T)
+    assert var.is_stable() and var.spectral_radius() < 1
+    # its sample has the process's dynamics: refitted at order 3 it gives the coefficients back
+    X, states = var.sample(6000, rng=2)
+    np.testing.assert_array_equal(X[:3], Y[:3])
+    assert not states.any()
+    np.testing.assert_allclose(VAR(max_order=3).fit(X, FPS).coefs_, A, atol=0.06)
+
+
+def test_var_flags_an_explosive_fit_and_refuses_what_it_cannot_fit():
+    rng = np.random.default_rng(1)
+    grow = np.cumprod(np.full((300, 2), 1.02), axis=0) + 0.01 * rng.standard_normal((300, 2))
+    assert not VAR(max_order=2).fit(grow, FPS).is_stable()
+    Y = trajectory()
+    with pytest.raises(InputError, match="one sequence"):
+        VAR().fit(Y, FPS, lengths=[200, 200])
+    with pytest.raises(InputError, match="criterion='aicc'"):
+        VAR(criterion="aicc").fit(Y, FPS)
+    with pytest.raises(InputError, match="max_order=0"):
+        VAR(max_order=0).fit(Y, FPS)
+    with pytest.raises(InputError, match="needs at least"):
+        VAR(max_order=5).fit(Y[:30], FPS)
+    with pytest.raises(InputError, match="constant in dimension"):
+        VAR().fit(np.c_[Y, np.ones(len(Y))], FPS)
+    var = VAR(criterion="bic").fit(Y, FPS)
+    assert var.order_ == var.orders_["bic"] >= 1
+    with pytest.raises(InputError, match="above the order"):
+        var.sample(var.order_)

@@ -1,4 +1,5 @@
-"""The generators our model is compared with: the AR(2) baseline (paper section 4) and the i.i.d. floor.
+"""The generators our model is compared with: the AR(2) baseline (paper section 4), the i.i.d.
+floor, and a vector autoregression whose order an information criterion chooses.
 
 Both follow :class:`replicate.behaviour.BehaviourModel`'s interface, as hmmlearn's models do:
 options in the constructor, ``fit(Y, fps, lengths=None)`` returning the fitted generator, and
@@ -19,7 +20,7 @@ from .ar import AR2Process, fit_ar2
 from .errors import InputError
 from .io import read_model, save_model
 
-__all__ = ["AR2", "GaussianIID"]
+__all__ = ["AR2", "GaussianIID", "VAR", "default_max_order"]
 
 #: Where :class:`AR2` starts a generated trajectory.
 STARTS = ("data", "mean")
@@ -165,3 +166,153 @@ class GaussianIID(RequiresFit):
 
     def __repr__(self) -> str:
         return "GaussianIID()"
+
+
+#: The criteria :class:`VAR` chooses its order by (statsmodels' ``select_order``).
+CRITERIA = ("aic", "bic", "hqic", "fpe")
+#: The most lags :class:`VAR` tries by default, for the cost: ``select_order`` fits every order up
+#: to the cap, order ``p`` by least squares on ``p d`` regressors. On the 20000-frame dialog
+#: (d = 30) orders up to Schwert's 45 took 500 s, and AIC chose 10; up to 10 they take 12 s.
+MAX_ORDER = 10
+
+
+def default_max_order(n_frames: int, d: int) -> int:
+    """The largest order :class:`VAR` tries: the least of statsmodels' own default,
+    ``12 (n / 100)^(1/4)`` (Schwert's rule), :data:`MAX_ORDER`, and the order that leaves twice
+    as many transitions as coefficients in each equation (``n - p >= 2 (p d + 1)``: beyond it the
+    criteria reward fitting noise); at least 1."""
+    schwert = int(12 * (n_frames / 100) ** 0.25)
+    room = (n_frames - 2) // (2 * d + 1)
+    return max(1, min(schwert, MAX_ORDER, room))
+
+
+class VAR(RequiresFit):
+    """A vector autoregression of the order an information criterion chooses, as a generator.
+
+    ``fit`` is statsmodels' ``VAR(Y).select_order`` up to ``max_order`` lags, then
+    ``VAR(Y).fit`` at the chosen order with a constant; ``sample`` runs the fitted process from
+    the first ``order_`` training frames, as :class:`AR2` starts from the first two. The AR(2)
+    is the paper's baseline; this is the best linear model of the data's dynamics a criterion
+    finds, the comparison a reader of the paper would ask for.
+
+    Parameters
+    ----------
+    max_order : int, optional
+        The largest order tried (default :func:`default_max_order`).
+    criterion : {"aic", "bic", "hqic", "fpe"}, default "aic"
+
+    Attributes
+    ----------
+    order_ : int
+        The chosen order ``p`` (at least 1).
+    max_order_ : int
+    orders_ : dict
+        The order each criterion chose.
+    coefs_ : (p, d, d) ndarray
+        ``y_t = intercept + sum_i coefs_[i - 1] y_{t-i} + u_t``.
+    intercept_ : (d,) ndarray
+    sigma_u_ : (d, d) ndarray
+        Covariance of the innovations ``u_t``.
+    initial_ : (p, d) ndarray
+        The first frames of every generated trajectory.
+    fps_ : float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from replicate.baselines import VAR
+    >>> t = np.arange(400) / 25
+    >>> Y = np.c_[np.sin(t), np.cos(1.3 * t)] + 0.01 * np.random.default_rng(0).standard_normal((400, 2))
+    >>> var = VAR().fit(Y, fps=25)
+    >>> var.is_stable(), var.coefs_.shape == (var.order_, 2, 2)
+    (True, True)
+    >>> generated, states = var.sample(50, rng=1)
+    >>> generated.shape, np.allclose(generated[:var.order_], Y[:var.order_])
+    ((50, 2), True)
+    """
+
+    _fit_call = "fit(Y, fps)"
+
+    def __init__(self, max_order: int | None = None, criterion: str = "aic"):
+        self.max_order = max_order
+        self.criterion = criterion
+
+    def fit(self, Y, fps: float, lengths=None) -> "VAR":
+        """Choose the order and fit it to ``Y``, ``(n_frames, d)``, one sequence; returns self."""
+        from statsmodels.tsa.api import VAR as StatsmodelsVAR
+
+        Y = as_trajectory(Y, min_frames=1)
+        n, d = Y.shape
+        if len(sequence_lengths(lengths, n)) > 1:
+            raise InputError("VAR is fitted to one sequence (statsmodels' VAR takes no lengths); "
+                             "fit each sequence on its own, or pass one")
+        self.fps_ = check_fps(fps)
+        if self.criterion not in CRITERIA:
+            raise InputError(f"criterion={self.criterion!r} must be one of {CRITERIA}")
+        cap = default_max_order(n, d) if self.max_order is None else self.max_order
+        if isinstance(cap, bool) or not float(cap).is_integer() or cap < 1:
+            raise InputError(f"max_order={self.max_order!r} must be a whole number of at least 1")
+        if n - cap < 2 * (cap * d + 1):
+            raise InputError(f"Y has {n} frames; a VAR of order up to {cap} in d={d} dimensions needs "
+                             f"at least {cap + 2 * (cap * d + 1)}; use a longer trajectory or a lower max_order")
+        constant = np.flatnonzero(np.ptp(Y, axis=0) == 0)
+        if len(constant):
+            raise InputError(f"Y is constant in dimension(s) {constant.tolist()}; drop those columns")
+        model = StatsmodelsVAR(Y)
+        self.max_order_ = int(cap)
+        self.orders_ = {k: int(v) for k, v in model.select_order(self.max_order_, trend="c").selected_orders.items()}
+        self.order_ = max(1, self.orders_[self.criterion])
+        fitted = model.fit(self.order_, trend="c")
+        self.coefs_, self.intercept_, self.sigma_u_ = (np.asarray(fitted.coefs), np.asarray(fitted.intercept),
+                                                       np.asarray(fitted.sigma_u))
+        self.initial_ = Y[:self.order_].copy()
+        return self
+
+    def _process(self):
+        from statsmodels.tsa.vector_ar.var_model import VARProcess
+
+        return VARProcess(self.coefs_, self.intercept_[:, None], self.sigma_u_)
+
+    def spectral_radius(self) -> float:
+        """The largest modulus of the companion matrix's eigenvalues (below 1: stable)."""
+        p, d = len(self.coefs_), self.coefs_.shape[1]
+        companion = np.eye(p * d, k=-d)
+        companion[:d] = np.hstack(self.coefs_)
+        return float(np.abs(np.linalg.eigvals(companion)).max())
+
+    def is_stable(self) -> bool:
+        """Whether the fitted process has a stationary distribution (its simulation does not diverge)."""
+        return self.spectral_radius() < 1
+
+    def sample(self, n_frames: int, rng=None) -> tuple[np.ndarray, np.ndarray]:
+        """``n_frames > order_`` frames from :attr:`initial_` (statsmodels' ``simulate_var``):
+        ``(n_frames, d)`` and zero states ``(n_frames,)``."""
+        if isinstance(n_frames, bool) or not float(n_frames).is_integer() or n_frames <= self.order_:
+            raise InputError(f"n_frames={n_frames} must be a whole number above the order {self.order_}")
+        Y = self._process().simulate_var(steps=int(n_frames), offset=np.tile(self.intercept_, (int(n_frames), 1)),
+                                         rng=np.random.default_rng(rng), initial_values=self.initial_)
+        return Y, np.zeros(len(Y), int)
+
+    def save(self, path: str | os.PathLike):
+        """Save as one ``path.npz`` archive (:func:`replicate.io.save_model`); returns its path."""
+        arrays = {"coefs": self.coefs_, "intercept": self.intercept_, "sigma_u": self.sigma_u_, "initial": self.initial_}
+        meta = {"max_order": self.max_order, "criterion": self.criterion, "order": self.order_,
+                "max_order_chosen": self.max_order_, "orders": self.orders_, "fps": self.fps_}
+        return save_model(path, "VAR", arrays, meta)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "VAR":
+        """Load a generator written by :meth:`save`."""
+        def rebuild(arrays, meta):
+            model = cls(meta["max_order"], meta["criterion"])
+            model.coefs_, model.intercept_, model.sigma_u_ = arrays["coefs"], arrays["intercept"], arrays["sigma_u"]
+            model.initial_, model.order_, model.max_order_ = arrays["initial"], int(meta["order"]), int(meta["max_order_chosen"])
+            model.orders_, model.fps_ = dict(meta["orders"]), float(meta["fps"])
+            if model.coefs_.shape != (model.order_, len(model.intercept_), len(model.intercept_)):
+                raise InputError(f"{path}: coefs of shape {model.coefs_.shape} do not match order {model.order_}")
+            return model
+        return read_model(path, "VAR", rebuild)
+
+    def __repr__(self) -> str:
+        fitted = f", order_={self.order_}" if hasattr(self, "order_") else ""
+        return f"VAR(criterion={self.criterion!r}{fitted})"
