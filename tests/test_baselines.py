@@ -1,4 +1,4 @@
-"""Tests of the baselines' generator interface (AR(2), the i.i.d. floor and VAR(p))."""
+"""Tests of the baselines' generator interface (AR(2), the i.i.d. floor, VAR(p) and video textures)."""
 
 import numpy as np
 import pytest
@@ -7,6 +7,7 @@ from replicate.ar import fit_ar2
 from replicate.baselines import AR2, VAR, GaussianIID, default_max_order
 from replicate.errors import InputError, NotFittedError
 from replicate.generators import BASELINES
+from replicate.video_textures import VideoTextures
 
 FPS = 25.0
 
@@ -40,7 +41,7 @@ def test_iid_draws_independent_frames_of_the_data_moments():
     assert abs(lag1) < 0.03                       # no dynamics
 
 
-@pytest.mark.parametrize("cls", [*BASELINES.values(), VAR])
+@pytest.mark.parametrize("cls", [*BASELINES.values(), VAR, VideoTextures])
 def test_every_baseline_shares_the_interface_and_round_trips(cls, tmp_path):
     Y = trajectory()
     model = cls()
