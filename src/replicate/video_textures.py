@@ -103,20 +103,7 @@ class VideoTextures(RequiresFit):
         last = position_in_sequence(lengths) == np.repeat(lengths, lengths) - 1
         successor = np.where(last, np.arange(n), np.arange(n) + 1)
         features = window_features(Y, lengths)
-        # the nearest frames to each successor, without the successor's own moment
-        k = min(n, 3 * N_CANDIDATES + 2 * WINDOW + 2)
-        # approximate neighbours (within a factor 1 + QUERY_EPS of the exact distance): in the
-        # dialog's 120 window dimensions an exact search took 12 s, this 2.5 s, its mean cost 0.1% above
-        dist, idx = cKDTree(features).query(features[successor], k=k, eps=QUERY_EPS)
-        order = np.argsort(dist, axis=1, kind="stable")
-        dist, idx = np.take_along_axis(dist, order, 1), np.take_along_axis(idx, order, 1)
-        # one jump per moment: a candidate within the window of a nearer one (or of the successor)
-        # would skip or repeat frames of the same moment, speeding or slowing its motion
-        close = np.abs(idx[:, :, None] - idx[:, None, :]) <= WINDOW          # (n, k, k)
-        shadowed = np.tril(close, k=-1).any(axis=2) | (np.abs(idx - successor[:, None]) <= WINDOW)
-        cost = np.where(shadowed, np.inf, dist ** 2)
-        keep = np.argsort(cost, axis=1, kind="stable")[:, :N_CANDIDATES]
-        jumps, cost = np.take_along_axis(idx, keep, 1), np.take_along_axis(cost, keep, 1)
+        jumps, cost = _jumps(features, successor)
         # the temperature: one frame's motion, so a jump that mismatches by as much as the
         # trajectory moves in a frame is e^-1 times as likely as following the recording; jumps
         # beyond it are visible and left out, but for each frame's nearest, the way out of a dead end
@@ -125,26 +112,9 @@ class VideoTextures(RequiresFit):
         cost[:, 1:][cost[:, 1:] > self.sigma_] = np.inf
         self.next_ = np.column_stack([successor, jumps])
         costs = np.column_stack([np.zeros(n), cost])
-        # future cost: the cheapest way on from each frame, a sequence's last frame a dead end
-        to_go = np.zeros(n)
-        to_go[last] = np.inf
-        stay = ~last
-        for _ in range(MAX_SWEEPS):
-            ahead = costs + ALPHA * to_go[self.next_]
-            new = np.where(stay, ahead.min(axis=1), np.inf)
-            if np.array_equal(new, to_go):
-                break
-            to_go = new
-        total = costs + ALPHA * to_go[self.next_]
+        total = costs + ALPHA * _cost_to_go(costs, self.next_, last)[self.next_]
         total[last] = np.inf
-        finite = np.isfinite(total)
-        low = np.where(finite, total, np.inf).min(axis=1, keepdims=True)
-        low[~np.isfinite(low)] = 0.0                   # a sequence's last frame: no way on
-        weights = np.exp(-(np.where(finite, total, low) - low) / self.sigma_) * finite
-        sums = weights.sum(axis=1, keepdims=True)
-        if (sums[stay] == 0).any():
-            raise InputError("every way on from some frames leads to a sequence's end; pass longer sequences")
-        self.probabilities_ = np.divide(weights, sums, out=np.zeros_like(weights), where=sums > 0)
+        self.probabilities_ = _probabilities(total, self.sigma_, last)
         self.frames_ = Y
         return self
 
@@ -191,3 +161,47 @@ class VideoTextures(RequiresFit):
 
     def __repr__(self) -> str:
         return "VideoTextures()"
+
+
+def _jumps(features: np.ndarray, successor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each frame's :data:`N_CANDIDATES` jumps, nearest first: the frames whose windows lie
+    nearest to its successor's, one per moment, and their costs (filtered squared distances;
+    inf where fewer moments were found), ``(n_frames, N_CANDIDATES)`` each."""
+    k = min(len(features), 3 * N_CANDIDATES + 2 * WINDOW + 2)
+    # approximate neighbours (within a factor 1 + QUERY_EPS of the exact distance): in the
+    # dialog's 120 window dimensions an exact search took 12 s, this 2.5 s, its mean cost 0.1% above
+    dist, idx = cKDTree(features).query(features[successor], k=k, eps=QUERY_EPS)
+    order = np.argsort(dist, axis=1, kind="stable")
+    dist, idx = np.take_along_axis(dist, order, 1), np.take_along_axis(idx, order, 1)
+    # one jump per moment: a candidate within the window of a nearer one (or of the successor)
+    # would skip or repeat frames of the same moment, speeding or slowing its motion
+    close = np.abs(idx[:, :, None] - idx[:, None, :]) <= WINDOW          # (n, k, k)
+    shadowed = np.tril(close, k=-1).any(axis=2) | (np.abs(idx - successor[:, None]) <= WINDOW)
+    cost = np.where(shadowed, np.inf, dist ** 2)
+    keep = np.argsort(cost, axis=1, kind="stable")[:, :N_CANDIDATES]
+    return np.take_along_axis(idx, keep, 1), np.take_along_axis(cost, keep, 1)
+
+
+def _cost_to_go(costs: np.ndarray, candidates: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """The future cost of each frame, ``min_k (cost(i, k) + α cost_to_go(k))`` over its
+    candidates, by value iteration from 0, a sequence's last frame a dead end (inf): ``(n_frames,)``."""
+    to_go = np.where(last, np.inf, 0.0)
+    for _ in range(MAX_SWEEPS):
+        new = np.where(last, np.inf, (costs + ALPHA * to_go[candidates]).min(axis=1))
+        if np.array_equal(new, to_go):
+            break
+        to_go = new
+    return to_go
+
+
+def _probabilities(total: np.ndarray, sigma: float, last: np.ndarray) -> np.ndarray:
+    """``exp(-total / sigma)`` normalised in each row, 0 where ``total`` is infinite (the rows of
+    ``last``, a sequence's last frames, stay 0)."""
+    finite = np.isfinite(total)
+    low = np.where(finite, total, np.inf).min(axis=1, keepdims=True)
+    low[~np.isfinite(low)] = 0.0
+    weights = np.exp(-(np.where(finite, total, low) - low) / sigma) * finite
+    sums = weights.sum(axis=1, keepdims=True)
+    if (sums[~last] == 0).any():
+        raise InputError("every way on from some frames leads to a sequence's end; pass longer sequences")
+    return np.divide(weights, sums, out=np.zeros_like(weights), where=sums > 0)
