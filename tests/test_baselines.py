@@ -110,6 +110,13 @@ def test_var_flags_an_explosive_fit_and_refuses_what_it_cannot_fit():
         VAR(max_order=5).fit(Y[:30], FPS)
     with pytest.raises(InputError, match="constant in dimension"):
         VAR().fit(np.c_[Y, np.ones(len(Y))], FPS)
+    with pytest.raises(InputError, match="at least 2 parameters"):
+        VAR().fit(Y[:, :1], FPS)
+    for cls in (VAR, VideoTextures):          # units floating point cannot square, or no motion at all
+        with pytest.raises(InputError, match="outside"):
+            cls().fit(Y * 1e150, FPS)
+        with pytest.raises(InputError, match="constant"):
+            cls().fit(np.ones((400, 3)), FPS)
     var = VAR(criterion="bic").fit(Y, FPS)
     assert var.order_ == var.orders_["bic"] >= 1
     with pytest.raises(InputError, match="above the order"):

@@ -17,6 +17,7 @@ import numpy as np
 
 from ._checks import RequiresFit, as_trajectory, check_fps, sequence_lengths
 from .ar import AR2Process, fit_ar2
+from .behaviour.model import check_scale
 from .errors import InputError
 from .io import read_model, save_model
 
@@ -243,6 +244,8 @@ class VAR(RequiresFit):
 
         Y = as_trajectory(Y, min_frames=1)
         n, d = Y.shape
+        if d < 2:
+            raise InputError("VAR needs at least 2 parameters (statsmodels' VAR); for one, use AR2")
         if len(sequence_lengths(lengths, n)) > 1:
             raise InputError("VAR is fitted to one sequence (statsmodels' VAR takes no lengths); "
                              "fit each sequence on its own, or pass one")
@@ -255,6 +258,7 @@ class VAR(RequiresFit):
         if n - cap < 2 * (cap * d + 1):
             raise InputError(f"Y has {n} frames; a VAR of order up to {cap} in d={d} dimensions needs "
                              f"at least {cap + 2 * (cap * d + 1)}; use a longer trajectory or a lower max_order")
+        check_scale(Y)
         constant = np.flatnonzero(np.ptp(Y, axis=0) == 0)
         if len(constant):
             raise InputError(f"Y is constant in dimension(s) {constant.tolist()}; drop those columns")

@@ -30,6 +30,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ._checks import RequiresFit, as_trajectory, check_fps, position_in_sequence, sequence_lengths
+from .behaviour.model import check_scale
 from .errors import InputError
 from .io import read_model, save_model
 
@@ -96,6 +97,7 @@ class VideoTextures(RequiresFit):
         Y = as_trajectory(Y, min_frames=2)
         lengths = sequence_lengths(lengths, len(Y), min_length=2)
         self.fps_ = check_fps(fps)
+        check_scale(Y)
         n = len(Y)
         if n < N_CANDIDATES + 4 * WINDOW + 2:
             raise InputError(f"Y has {n} frames; video textures need at least {N_CANDIDATES + 4 * WINDOW + 2} "
@@ -108,7 +110,7 @@ class VideoTextures(RequiresFit):
         # trajectory moves in a frame is e^-1 times as likely as following the recording; jumps
         # beyond it are visible and left out, but for each frame's nearest, the way out of a dead end
         motion = ((features[successor] - features) ** 2).sum(axis=1)[~last]
-        self.sigma_ = float(motion.mean()) if motion.mean() > 0 else 1.0
+        self.sigma_ = float(motion.mean())
         cost[:, 1:][cost[:, 1:] > self.sigma_] = np.inf
         self.next_ = np.column_stack([successor, jumps])
         costs = np.column_stack([np.zeros(n), cost])
