@@ -11,9 +11,9 @@ the result renders with the same AAM as our model's. What follows their paper, a
   the squared one is a Euclidean distance between stacked windows, which a k-d tree searches).
 - **Pruning.** Each frame keeps its natural successor and at most :data:`N_CANDIDATES` jumps:
   the frames nearest to that successor, one per moment (a candidate within ``m`` frames of a
-  nearer one, or of the successor, is left out: it would skip or repeat frames), and of those
-  the nearest and any whose cost is within ``σ`` below. Theirs keeps the local maxima of the
-  transition probabilities above a threshold.
+  nearer one, or of the successor, is left out: it would skip or repeat frames); of those it
+  keeps the nearest, and any other whose cost is below ``σ``. Theirs keeps the local maxima of
+  the transition probabilities above a threshold.
 - **Future cost.** ``D''(i, j) = D'(i + 1, j) + α min_k D''(j, k)`` (their Q-learning, with
   ``p = 1`` on the squared distance), with ``α`` = :data:`ALPHA`, by value iteration on the
   pruned graph. The last frame of every sequence has no successor, so its cost is infinite, and
