@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from replicate.archives import load_trajectory
 from replicate.baselines import AR2, VAR
 from replicate.compare import compare
 from replicate.evaluation import TRAIN_SHARE
@@ -38,9 +39,9 @@ def main():
         if not path.is_file():
             print(f"| {name} | (no {path.relative_to(ROOT)}: run make book) | | | | |")
             continue
+        Y, fps = load_trajectory(path)
         with np.load(path) as z:
-            Y, fps = z["training"], float(z["fps"])
-            reference = z["reference"] if "reference" in z.files and len(z["reference"]) else None
+            reference = load_trajectory(path, "reference")[0] if "reference" in z.files else None
         n = int(round(TRAIN_SHARE * len(Y)))
         train, held = (Y, reference) if reference is not None else (Y[:n], Y[n:])
         for title, cls in GENERATORS:

@@ -87,7 +87,7 @@ def test_var_recovers_the_order_and_coefficients_of_a_var3():
     assert np.all(np.abs(var.intercept_ - c) < 4 * se[0])
     for i in range(3):
         assert np.all(np.abs(var.coefs_[i] - A[i]) < 4 * se[1 + 2 * i:3 + 2 * i].T)
-    assert var.is_stable() and var.spectral_radius() < 1
+    assert var.is_stable()
     # its sample has the process's dynamics: refitted at order 3 it gives the coefficients back
     X, states = var.sample(6000, rng=2)
     np.testing.assert_array_equal(X[:3], Y[:3])
@@ -119,5 +119,5 @@ def test_var_flags_an_explosive_fit_and_refuses_what_it_cannot_fit():
             cls().fit(np.ones((400, 3)), FPS)
     var = VAR(criterion="bic").fit(Y, FPS)
     assert var.order_ == var.orders_["bic"] >= 1
-    with pytest.raises(InputError, match="above the order"):
+    with pytest.raises(InputError, match=f"n_frames={var.order_} must be a whole number of at least {var.order_ + 1}"):
         var.sample(var.order_)

@@ -68,6 +68,14 @@ def check_fps(fps, name: str = "fps") -> float:
     return float(fps)
 
 
+def check_count(value, name: str, low: int = 1) -> int:
+    """``value`` as an int, refused (naming ``name``) unless it is a whole number of at least ``low``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not float(value).is_integer() or value < low:
+        raise InputError(f"{name}={value!r} must be a whole number of at least {low}")
+    return int(value)
+
+
 def sequence_lengths(lengths, n: int, name: str = "lengths", min_length: int = 1) -> np.ndarray:
     """Validated ``(n_sequences,)`` int array of sequence lengths summing to ``n`` (``[n]`` if None)."""
     if lengths is None:

@@ -15,7 +15,7 @@ import os
 
 import numpy as np
 
-from ._checks import RequiresFit, as_trajectory, check_fps, sequence_lengths
+from ._checks import RequiresFit, as_trajectory, check_count, check_fps, sequence_lengths
 from .ar import AR2Process, fit_ar2
 from .behaviour.model import check_scale
 from .errors import InputError
@@ -252,9 +252,7 @@ class VAR(RequiresFit):
         self.fps_ = check_fps(fps)
         if self.criterion not in CRITERIA:
             raise InputError(f"criterion={self.criterion!r} must be one of {CRITERIA}")
-        cap = default_max_order(n, d) if self.max_order is None else self.max_order
-        if isinstance(cap, bool) or not float(cap).is_integer() or cap < 1:
-            raise InputError(f"max_order={self.max_order!r} must be a whole number of at least 1")
+        cap = default_max_order(n, d) if self.max_order is None else check_count(self.max_order, "max_order")
         if n - cap < 2 * (cap * d + 1):
             raise InputError(f"Y has {n} frames; a VAR of order up to {cap} in d={d} dimensions needs "
                              f"at least {cap + 2 * (cap * d + 1)}; use a longer trajectory or a lower max_order")
@@ -277,23 +275,16 @@ class VAR(RequiresFit):
 
         return VARProcess(self.coefs_, self.intercept_[:, None], self.sigma_u_)
 
-    def spectral_radius(self) -> float:
-        """The largest modulus of the companion matrix's eigenvalues (below 1: stable)."""
-        p, d = len(self.coefs_), self.coefs_.shape[1]
-        companion = np.eye(p * d, k=-d)
-        companion[:d] = np.hstack(self.coefs_)
-        return float(np.abs(np.linalg.eigvals(companion)).max())
-
     def is_stable(self) -> bool:
-        """Whether the fitted process has a stationary distribution (its simulation does not diverge)."""
-        return self.spectral_radius() < 1
+        """Whether the fitted process has a stationary distribution (its simulation does not
+        diverge): statsmodels' test of its companion matrix's eigenvalues."""
+        return bool(self._process().is_stable())
 
     def sample(self, n_frames: int, rng=None) -> tuple[np.ndarray, np.ndarray]:
         """``n_frames > order_`` frames from :attr:`initial_` (statsmodels' ``simulate_var``):
         ``(n_frames, d)`` and zero states ``(n_frames,)``."""
-        if isinstance(n_frames, bool) or not float(n_frames).is_integer() or n_frames <= self.order_:
-            raise InputError(f"n_frames={n_frames} must be a whole number above the order {self.order_}")
-        Y = self._process().simulate_var(steps=int(n_frames), offset=np.tile(self.intercept_, (int(n_frames), 1)),
+        n_frames = check_count(n_frames, "n_frames", self.order_ + 1)
+        Y = self._process().simulate_var(steps=n_frames, offset=np.tile(self.intercept_, (n_frames, 1)),
                                          rng=np.random.default_rng(rng), initial_values=self.initial_)
         return Y, np.zeros(len(Y), int)
 

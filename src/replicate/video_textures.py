@@ -29,7 +29,7 @@ import os
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._checks import RequiresFit, as_trajectory, check_fps, position_in_sequence, sequence_lengths
+from ._checks import RequiresFit, as_trajectory, check_count, check_fps, position_in_sequence, sequence_lengths
 from .behaviour.model import check_scale
 from .errors import InputError
 from .io import read_model, save_model
@@ -127,14 +127,13 @@ class VideoTextures(RequiresFit):
     def sample(self, n_frames: int, rng=None) -> tuple[np.ndarray, np.ndarray]:
         """A walk of ``n_frames`` from the first frame: ``(n_frames, d)`` copied frames and the
         frame each copies ``(n_frames,)`` (the generator's states)."""
-        if isinstance(n_frames, bool) or not float(n_frames).is_integer() or n_frames < 1:
-            raise InputError(f"n_frames={n_frames} must be a whole number of at least 1")
+        n_frames = check_count(n_frames, "n_frames")
         rng = np.random.default_rng(rng)
         cumulative = np.cumsum(self.probabilities_, axis=1)
-        u = rng.random(int(n_frames))
-        source = np.empty(int(n_frames), int)
+        u = rng.random(n_frames)
+        source = np.empty(n_frames, int)
         frame = 0
-        for t in range(int(n_frames)):
+        for t in range(n_frames):
             source[t] = frame
             choice = min(int(np.searchsorted(cumulative[frame], u[t] * cumulative[frame, -1], side="right")),
                          self.next_.shape[1] - 1)

@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from .._checks import RequiresFit, as_trajectory, check_fitted, check_fps, position_in_sequence, sequence_lengths
+from .._checks import RequiresFit, as_trajectory, check_count, check_fitted, check_fps, position_in_sequence, sequence_lengths
 from ..errors import InputError
 from ..io import read_model, save_model
 from ..measures import spread
@@ -408,10 +408,7 @@ class BehaviourModel(RequiresFit):
         if self.timing_floor is not None and not 0 <= self.timing_floor < 1:
             raise InputError(f"timing_floor={self.timing_floor} must lie in [0, 1) "
                              "(a fraction of the mean time step)")
-        if self.n_groups is not None and (isinstance(self.n_groups, bool) or not float(self.n_groups).is_integer()
-                                          or self.n_groups < 1):
-            raise InputError(f"n_groups={self.n_groups} must be a whole number of at least 1")
-        K = 1 if self.n_groups is None else int(self.n_groups)
+        K = 1 if self.n_groups is None else check_count(self.n_groups, "n_groups")
         # K pieces need K + 1 nodes on distinct frames
         if len(Y) < K + 1:
             raise InputError(f"Y has {len(Y)} frames; at least n_groups + 1 = {K + 1} are needed "
