@@ -95,13 +95,19 @@ def test_var_recovers_the_order_and_coefficients_of_a_var3():
     np.testing.assert_allclose(VAR(max_order=3).fit(X, FPS).coefs_, A, atol=0.06)
 
 
+def test_var_of_several_sequences_is_the_fit_of_the_longest():
+    Y = trajectory()
+    joined, alone = VAR().fit(Y, FPS, lengths=[150, 250]), VAR().fit(Y[150:], FPS)
+    assert joined.settings() == alone.settings() and joined.settings()["frames"] == 250
+    np.testing.assert_array_equal(joined.coefs_, alone.coefs_)
+    np.testing.assert_array_equal(joined.sample(60, rng=3)[0], alone.sample(60, rng=3)[0])
+
+
 def test_var_flags_an_explosive_fit_and_refuses_what_it_cannot_fit():
     rng = np.random.default_rng(1)
     grow = np.cumprod(np.full((300, 2), 1.02), axis=0) + 0.01 * rng.standard_normal((300, 2))
     assert not VAR(max_order=2).fit(grow, FPS).is_stable()
     Y = trajectory()
-    with pytest.raises(InputError, match="one sequence"):
-        VAR().fit(Y, FPS, lengths=[200, 200])
     with pytest.raises(InputError, match="criterion='aicc'"):
         VAR(criterion="aicc").fit(Y, FPS)
     with pytest.raises(InputError, match="max_order=0"):

@@ -398,14 +398,15 @@ def test_the_units_of_the_trajectory_do_not_matter(source, scale):
     """AAM parameter units are arbitrary: rescaling the trajectory rescales what is generated and
     changes no score (mean shift, grouping and the timing weight work relative to the data)."""
     from replicate.compare import compare
-    from replicate.generators import fit_models, generate
+    from replicate.generators import MODELS, fit_models, generate
 
     Y = source[0]
     base, scaled = fit_models(Y, FPS), fit_models(scale * Y, FPS)
     assert scaled["ours"].time_weight_ == pytest.approx(scale * base["ours"].time_weight_)
     assert scaled["ours"].n_groups_ == base["ours"].n_groups_
     a, b = generate(base, 1500, seed=3), generate(scaled, 1500, seed=3)
-    for m in ("ours", "ours_no_residuals", "ar2", "iid"):
+    assert set(MODELS) <= set(a)
+    for m in MODELS:
         np.testing.assert_allclose(b[m], scale * a[m], rtol=1e-6, atol=1e-9 * scale, err_msg=m)
         sa, sb = compare(Y, a[m]), compare(scale * Y, b[m])
         assert sb["position"].mu == pytest.approx(sa["position"].mu, abs=1e-9)
@@ -533,10 +534,11 @@ def test_miss_probabilities_of_a_rare_label():
 
 def test_held_out_without_a_second_take_splits_the_video(source):
     from replicate.evaluation import evaluate
+    from replicate.generators import MODELS
 
     results, models, first = evaluate(source[0], FPS, n_seeds=2, n_groups=5, n_neighbours=N_NEIGHBOURS)
     assert results.heldout == {"kind": "split", "train_frames": 1800, "heldout_frames": 1200}
-    assert set(results.generators("heldout")) == {"ours", "ours_no_residuals", "ar2", "iid", "replay"}
+    assert set(results.generators("heldout")) == {*MODELS, "replay"}
     assert "take2" not in results.generators("training") and len(first["ours"]) == 3000
     assert results.score("training", "ours", "speed").n == 2
     assert "NaN" not in results.to_json()
@@ -556,3 +558,22 @@ def test_a_given_segmentation_cuts_more_dimensions_where_it_cut_the_first(model,
     assert X.shape == (400, Y.shape[1] + 2) and np.isfinite(X).all()
     with pytest.raises(ValueError, match="segmentation is of 3000 frames and Y of 2999"):
         BehaviourModel(n_groups=5).fit(extra[:-1], FPS, segmentation=model.segmentation_)
+
+
+def test_an_unstable_baseline_is_left_out_and_says_so(source, monkeypatch):
+    from replicate.baselines import VAR
+    from replicate.evaluation import evaluate, folds
+    from replicate.findings import COMPARISONS
+
+    monkeypatch.setattr(VAR, "is_stable", lambda self: False)
+    results, models, first = evaluate(source[0], FPS, n_seeds=2, n_groups=5, n_neighbours=N_NEIGHBOURS)
+    assert "var" not in models and "var" not in first and "ar2" in models
+    assert "var" not in results.generators("training") and "var" not in results.generators("heldout")
+    assert set(results.left_out) == {"training", "split"}
+    assert all("unstable" in results.left_out[side]["var"] for side in results.left_out)
+    assert "VAR(p) has no held-out score" in results.heldout["note"]
+    assert not {k for k in results.findings() if "var" in k} and "ours_over_textures_heldout_speed" in results.findings()
+    assert {k for k in COMPARISONS if "var" not in k} <= set(results.findings())
+    assert "left out" in results.summary()
+    fold = folds(source[0], FPS, n_seeds=1, n_groups=5, n_neighbours=N_NEIGHBOURS)["folds"][0]
+    assert "var" not in fold["scores"] and "VAR(p) has no score here" in fold["note"]

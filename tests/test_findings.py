@@ -117,3 +117,22 @@ def test_across_machines_adds_the_margins_spread_to_its_error():
     assert across_machines(f, 0.0) == "holds"
     assert across_machines(f, 0.02) == "inconclusive"                 # 0.03 < 2·sqrt(0.01² + 0.02²)
     assert across_machines(Finding("junction", 0.0, 0.0, "holds"), 0.0) == "holds"   # a bound admits equality
+
+
+def test_comparisons_beyond_the_paper_pair_the_seeds_and_need_both_generators():
+    from replicate.findings import CLAIMS, COMPARISONS
+
+    r = _results(ours=(0.81, 0.83), ar2=(0.8, 0.8), no_res=(0.8, 0.8))
+    for side in ("training", "heldout"):
+        for m, v in (("var", (0.79, 0.80)), ("textures", (0.90, 0.91))):
+            r["scores"][side][m] = {k: {"mu_seeds": list(v)} for k in ("position", "speed")}
+    r["memorisation"]["textures"], r["per_seed"]["memorisation_textures"] = 0.95, [0.94, 0.96]
+    f = findings(r)
+    assert f["ours_over_var_heldout_speed"].margin == pytest.approx(0.025)
+    assert f["ours_over_var_heldout_speed"].se == pytest.approx(0.005)        # differences 0.02 and 0.03
+    assert f["ours_over_textures_training_position"].verdict == "fails"
+    assert f["var_over_ar2_training_position"].margin == pytest.approx(-0.005)
+    assert f["textures_copy"].margin == pytest.approx(0.95 - 2 * 0.02) and f["textures_copy"].verdict == "holds"
+    assert set(f) == set(CLAIMS) | set(COMPARISONS)
+    alone = findings(_results((0.8, 0.8), (0.8, 0.8), (0.8, 0.8)))       # neither VAR nor textures scored
+    assert not set(alone) & set(COMPARISONS)

@@ -1,12 +1,13 @@
 """The generators our model is compared with: the AR(2) baseline (paper section 4), the i.i.d.
 floor, and a vector autoregression whose order an information criterion chooses.
 
-Both follow :class:`replicate.behaviour.BehaviourModel`'s interface, as hmmlearn's models do:
+Each follows :class:`replicate.behaviour.BehaviourModel`'s interface, as hmmlearn's models do:
 options in the constructor, ``fit(Y, fps, lengths=None)`` returning the fitted generator, and
-``sample(n_frames, rng=None)`` returning ``(Y, states)``. Neither has hidden states, so
-``states`` is all zeros; both are stable or not (:meth:`is_stable`), and an unstable one is
-left out of the comparison (:func:`replicate.generators.fit_models`). A generator added to
-:data:`replicate.generators.BASELINES` joins Table 1.
+``sample(n_frames, rng=None)`` returning ``(Y, states)``. None has hidden states, so
+``states`` is all zeros; each is stable or not (:meth:`is_stable`), and an unstable one is
+left out of the comparison (:func:`replicate.generators.fit_models`); ``settings()`` is what the
+fit chose from the data. A generator added to :data:`replicate.generators.BASELINES` joins
+Table 1.
 """
 
 from __future__ import annotations
@@ -84,6 +85,10 @@ class AR2(RequiresFit):
         """Whether the fitted process has a stationary distribution (its simulation does not diverge)."""
         return self.process_.is_stable()
 
+    def settings(self) -> dict:
+        """What the fit found: ``spectral_radius``, under 1 where the process is stable."""
+        return {"spectral_radius": float(self.process_.spectral_radius())}
+
     def sample(self, n_frames: int, rng=None) -> tuple[np.ndarray, np.ndarray]:
         """``n_frames >= 2`` frames of equation 3 from :attr:`initial_`: ``(n_frames, d)`` and zero states ``(n_frames,)``."""
         Y = self.process_.simulate(n_frames, rng=rng, initial=self.initial_)
@@ -146,6 +151,10 @@ class GaussianIID(RequiresFit):
     def is_stable(self) -> bool:
         """Always True: independent draws cannot diverge."""
         return True
+
+    def settings(self) -> dict:
+        """Nothing is chosen from the data but the mean and covariance: ``{}``."""
+        return {}
 
     def sample(self, n_frames: int, rng=None) -> tuple[np.ndarray, np.ndarray]:
         """``(n_frames, d)`` independent draws, and zero states ``(n_frames,)``."""
@@ -239,16 +248,20 @@ class VAR(RequiresFit):
         self.criterion = criterion
 
     def fit(self, Y, fps: float, lengths=None) -> "VAR":
-        """Choose the order and fit it to ``Y``, ``(n_frames, d)``, one sequence; returns self."""
+        """Choose the order and fit it to ``Y``, ``(n_frames, d)``; returns self.
+
+        statsmodels' VAR takes one sequence: of several concatenated (``lengths``), the longest
+        is fitted, rather than one whose join the process would learn as a step."""
         from statsmodels.tsa.api import VAR as StatsmodelsVAR
 
         Y = as_trajectory(Y, min_frames=1)
-        n, d = Y.shape
-        if d < 2:
+        if Y.shape[1] < 2:
             raise InputError("VAR needs at least 2 parameters (statsmodels' VAR); for one, use AR2")
-        if len(sequence_lengths(lengths, n)) > 1:
-            raise InputError("VAR is fitted to one sequence (statsmodels' VAR takes no lengths); "
-                             "fit each sequence on its own, or pass one")
+        lengths = sequence_lengths(lengths, len(Y))
+        longest = int(np.argmax(lengths))
+        start = int(lengths[:longest].sum())
+        Y = Y[start:start + lengths[longest]]
+        n, d = Y.shape
         self.fps_ = check_fps(fps)
         if self.criterion not in CRITERIA:
             raise InputError(f"criterion={self.criterion!r} must be one of {CRITERIA}")
@@ -268,7 +281,13 @@ class VAR(RequiresFit):
         self.coefs_, self.intercept_, self.sigma_u_ = (np.asarray(fitted.coefs), np.asarray(fitted.intercept),
                                                        np.asarray(fitted.sigma_u))
         self.initial_ = Y[:self.order_].copy()
+        self.n_frames_ = n
         return self
+
+    def settings(self) -> dict:
+        """What the fit chose from the data: ``order``, ``max_order`` (the cap), ``orders`` (every
+        criterion's choice) and ``frames`` (those fitted)."""
+        return {"order": self.order_, "max_order": self.max_order_, "orders": self.orders_, "frames": self.n_frames_}
 
     def _process(self):
         from statsmodels.tsa.vector_ar.var_model import VARProcess
@@ -292,7 +311,7 @@ class VAR(RequiresFit):
         """Save as one ``path.npz`` archive (:func:`replicate.io.save_model`); returns its path."""
         arrays = {"coefs": self.coefs_, "intercept": self.intercept_, "sigma_u": self.sigma_u_, "initial": self.initial_}
         meta = {"max_order": self.max_order, "criterion": self.criterion, "order": self.order_,
-                "max_order_chosen": self.max_order_, "orders": self.orders_, "fps": self.fps_}
+                "max_order_chosen": self.max_order_, "orders": self.orders_, "frames": self.n_frames_, "fps": self.fps_}
         return save_model(path, "VAR", arrays, meta)
 
     @classmethod
@@ -302,7 +321,7 @@ class VAR(RequiresFit):
             model = cls(meta["max_order"], meta["criterion"])
             model.coefs_, model.intercept_, model.sigma_u_ = arrays["coefs"], arrays["intercept"], arrays["sigma_u"]
             model.initial_, model.order_, model.max_order_ = arrays["initial"], int(meta["order"]), int(meta["max_order_chosen"])
-            model.orders_, model.fps_ = dict(meta["orders"]), float(meta["fps"])
+            model.orders_, model.n_frames_, model.fps_ = dict(meta["orders"]), int(meta["frames"]), float(meta["fps"])
             if model.coefs_.shape != (model.order_, len(model.intercept_), len(model.intercept_)):
                 raise InputError(f"{path}: coefs of shape {model.coefs_.shape} do not match order {model.order_}")
             return model

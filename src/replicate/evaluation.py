@@ -29,10 +29,10 @@ import numpy as np
 from . import findings, measures
 from .compare import Overlap, compare, paired_test
 from .errors import InputError
-from .generators import MODELS, fit_models, generate
+from .generators import BASELINES, MODELS, TITLES, Fits, fit_models, generate
 from .results import Evaluation
 
-__all__ = ["evaluate", "fit", "run_seed", "assemble", "score_ours", "folds", "N_FOLDS", "leave_one_out", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE",
+__all__ = ["evaluate", "fit", "run_seed", "assemble", "score_ours", "folds", "N_FOLDS", "leave_one_out", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE", "MEASURED",
            "OVERLAPS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES", "SEED_RANGE"]
 
 #: Share of the frames the models are trained on, for held-out scores without a second take.
@@ -203,16 +203,21 @@ def run_seed(fitted: Fitted, Y: np.ndarray, fps: float, seed: int, *, reference:
     return record, gen
 
 
+#: The measures of :func:`run_seed` taken on ours and every baseline generated: ``MEASURE_GENERATOR``.
+MEASURED = ("jitter", "swings", "memorisation")
+
+
 def _measures(gen: dict, Y: np.ndarray, fps: float) -> dict:
-    """The claim measures of one seed's generated trajectories against the training ``Y``."""
+    """The claim measures of one seed's generated trajectories against the training ``Y``:
+    junction/within step ratios of ours (``jump_ratio_ours``, ``jump_ratio_no_residuals``), and
+    :data:`MEASURED` of ours and every baseline (``jitter_ar2``, ...)."""
     out = {"jump_ratio_ours": measures.junction_jumps(gen["ours"], gen["starts"])["ratio"],
-           "jump_ratio_no_residuals": measures.junction_jumps(gen["ours_no_residuals"], gen["starts"])["ratio"],
-           "jitter_ours": measures.high_frequency_ratio(gen["ours"], Y, fps),
-           "jitter_ar2": measures.high_frequency_ratio(gen["ar2"], Y, fps),
-           "swings_ours": measures.swing_rate(gen["ours"], fps, reference=Y),
-           "swings_ar2": measures.swing_rate(gen["ar2"], fps, reference=Y),
-           "memorisation_ours": measures.memorisation(gen["ours"], Y),
-           "memorisation_ar2": measures.memorisation(gen["ar2"], Y)}
+           "jump_ratio_no_residuals": measures.junction_jumps(gen["ours_no_residuals"], gen["starts"])["ratio"]}
+    for m in ("ours", *BASELINES):
+        if m in gen:
+            out.update({f"jitter_{m}": measures.high_frequency_ratio(gen[m], Y, fps),
+                        f"swings_{m}": measures.swing_rate(gen[m], fps, reference=Y),
+                        f"memorisation_{m}": measures.memorisation(gen[m], Y)})
     return out
 
 
@@ -253,7 +258,7 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
           ``group_density``) and the run's
           (``n_seeds``, ``seed``, ``pairs``, ``junction``);
         - ``heldout``: ``{"kind": "second take" | "split", "train_frames", "heldout_frames"}``,
-          and ``note`` when AR(2) could not be fitted to the split's training part (unstable);
+          and ``note`` when a baseline was left out of the split's fit (unstable, or not fittable);
         - ``scores``: ``{"training": T, "heldout": T}``, where ``T[model][kind]`` holds ``mu``
           and ``sigma`` (first seed), ``mu_seeds``, ``mean`` and ``spread`` (over seeds),
           ``per_pair_mean``, and for ``ours`` ``p_vs_ar2`` (one-sided paired Wilcoxon test over
@@ -263,10 +268,10 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
         - ``claims``: junction/within step ratios (``jump_ratio_ours``,
           ``jump_ratio_no_residuals``, and ``jump_ratio_training``: the training trajectory's own
           step into its node frames against its other steps, the level to compare with), jitter (``jitter_ours``, ``jitter_ar2``: acceleration
-          power above 5 Hz against the training's; ``jitter_reference``: the held-out data's) and swings per second (``swings_*``),
+          power above 5 Hz against the training's, of ours and of every baseline; ``jitter_reference``: the held-out data's) and swings per second (``swings_*``),
           averaged over the seeds;
         - ``memorisation``: share of generated frames within 0.05 training spreads of a training
-          frame (``ours``, ``ar2``: averaged over the seeds; ``reference``: the held-out data),
+          frame (ours and every baseline, by name: averaged over the seeds; ``reference``: the held-out data),
           and ``singleton_pieces``: share of our generated pieces drawn from
           one-member groups (averaged over the seeds);
         - ``dispersion``: per generator, the standard deviation of each of the first six modes
@@ -287,6 +292,9 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
         - ``per_seed``: every seed's value of the seeded ``claims`` and ``memorisation`` measures
           (keys as in those, ``memorisation_`` prefixed), from which
           :func:`replicate.findings.cells` takes their standard errors;
+        - ``baselines``: ``{"training" | "split": {name: settings}}``, what each baseline's fit
+          chose from the data (VAR's order and its cap, the video textures' temperature, ...);
+          ``left_out``: ``{"training" | "split": {name: why}}`` for the baselines left out;
         - ``segmentation``: ``modes``, ``nodes``, ``pieces``; ``timings`` (seconds);
         - ``findings``: the verdict on every claim, ``{claim: {"claim", "margin", "se",
           "verdict", "detail"}}`` (:func:`replicate.findings.findings`).
@@ -341,9 +349,9 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
         n = fitted.n_train
         train, held = Y[:n], Y[n:]
         heldout = {"kind": "split", "train_frames": n, "heldout_frames": len(held)}
-        if "ar2" not in fitted.split:
-            heldout["note"] = (f"the AR(2) fit to the first {n} frames is unstable (its simulation would "
-                               "diverge), so AR(2) has no held-out score")
+        if fitted.split.left_out:
+            heldout["note"] = "; ".join(f"{TITLES[m]} has no held-out score: fitted to the first {n} frames, {why}"
+                                        for m, why in fitted.split.left_out.items())
     scores["heldout"]["replay"] = [compare(held, train, pairs=pairs)]
     bm = fitted.models["ours"]
     sizes = np.bincount(bm.labels_, minlength=bm.n_groups_)
@@ -369,15 +377,19 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
         "scores": {side: _table(s) for side, s in scores.items()},
         "claims": {
             "jump_ratio_training": measures.junction_jumps(Y, bm.pieces_[:, 0])["ratio"],
-            **{k: float(means[k]) for k in ("jump_ratio_ours", "jump_ratio_no_residuals", "jitter_ours",
-                                            "jitter_ar2")},
+            **{k: means[k] for k in means if k.startswith(("jump_ratio_", "jitter_"))},
             "jitter_reference": measures.high_frequency_ratio(held, train, fps),
             "swings_training": measures.swing_rate(Y, fps),
-            "swings_ours": float(means["swings_ours"]), "swings_ar2": float(means["swings_ar2"])},
-        "memorisation": {"ours": float(means["memorisation_ours"]), "ar2": float(means["memorisation_ar2"]),
+            **{k: means[k] for k in means if k.startswith("swings_")}},
+        "memorisation": {**{k.removeprefix("memorisation_"): means[k] for k in means if k.startswith("memorisation_")
+                            and k != "memorisation_singleton_pieces"},
                          "reference": measures.memorisation(held, train),
                          "singleton_pieces": means["memorisation_singleton_pieces"]},
-        "dispersion": {**{m: means[f"dispersion_{m}"].tolist() for m in MODELS},
+        "baselines": {side: {m: g.settings() for m, g in models.items() if m in BASELINES}
+                      for side, models in (("training", fitted.models), ("split", fitted.split)) if models is not None},
+        "left_out": {side: dict(models.left_out) for side, models in (("training", fitted.models), ("split", fitted.split))
+                     if models is not None},
+        "dispersion": {**{m: means[f"dispersion_{m}"].tolist() for m in generated},
                        "piece_weighted": measures.piece_weighted_spread(Y, bm.pieces_).tolist(),
                        "reference": measures.dispersion(held, train).tolist()},
         "dispersion_se": {m: measures.dispersion_se([r["modes"][m] for r in records], Y).tolist() for m in generated},
@@ -417,8 +429,8 @@ def folds(Y: np.ndarray, fps: float, *, n_folds: int = N_FOLDS, n_seeds: int = 3
     dict
         ``folds``: per fold, ``frames`` (its first and one-past-last frame), ``scores``
         (``{model: {kind: mean µ over the seeds}}`` for :data:`~replicate.generators.MODELS`
-        fitted, and ``replay``, the training frames themselves) and ``note`` where AR(2)'s fit
-        is unstable and left out; ``summary``: ``{model: {kind: {"mean", "spread", "folds"}}}``
+        fitted, and ``replay``, the training frames themselves) and ``note`` where a baseline
+        is left out (:class:`~replicate.generators.Fits`); ``summary``: ``{model: {kind: {"mean", "spread", "folds"}}}``
         over the folds that score the model (``spread`` the standard deviation, ``ddof=1``),
         with ``ours - ar2`` for the folds that score both; ``n_folds``, ``n_seeds``, ``seed``.
     """
@@ -440,8 +452,9 @@ def folds(Y: np.ndarray, fps: float, *, n_folds: int = N_FOLDS, n_seeds: int = 3
         replay = compare(held, train, pairs=pairs)
         scores["replay"] = {kind: replay[kind].mu for kind in OVERLAPS}
         fold = {"frames": [int(a), int(b)], "scores": scores}
-        if "ar2" not in models:
-            fold["note"] = f"the AR(2) fit to the other {len(train)} frames is unstable, so AR(2) has no score here"
+        if models.left_out:
+            fold["note"] = "; ".join(f"{TITLES[m]} has no score here: fitted to the other {len(train)} frames, {why}"
+                                     for m, why in models.left_out.items())
         out.append(fold)
     rows = {m: {kind: [f["scores"][m][kind] for f in out if m in f["scores"]] for kind in OVERLAPS}
             for m in [*MODELS, "replay"]}

@@ -358,10 +358,6 @@ def acceleration_spectrum(trajectories: dict, fps: float, mode: int = 0, ax=None
     return ax.figure
 
 
-#: The generators :func:`overlap_scores` draws, with their legend titles.
-SCORED = {"ours": "ours", "ours_no_residuals": "ours, no residuals", "ar2": "AR(2)", "iid": "i.i.d. (floor)"}
-
-
 def overlap_scores(evaluations: dict, generators: dict | None = None):
     """Table 1 as bars: each generator's mean overlap per video, with ±2 standard errors over the seeds.
 
@@ -370,7 +366,8 @@ def overlap_scores(evaluations: dict, generators: dict | None = None):
     evaluations : dict of str to replicate.results.Evaluation
         One per video, keyed by its title on the x axis.
     generators : dict of str to str, optional
-        The generators to draw and their legend titles (default :data:`SCORED`).
+        The generators to draw and their legend titles (default: every generator of
+        :data:`replicate.generators.MODELS`, titled by :data:`~replicate.generators.TITLES`).
 
     Returns
     -------
@@ -380,7 +377,9 @@ def overlap_scores(evaluations: dict, generators: dict | None = None):
     """
     import matplotlib.pyplot as plt
 
-    generators = generators or SCORED
+    from .generators import MODELS, TITLES
+
+    generators = generators or {m: TITLES[m] for m in MODELS}
     titles = list(evaluations)
     fig, axes = plt.subplots(2, 2, figsize=(9, 5.6), sharey=True)
     width = 0.8 / len(generators)

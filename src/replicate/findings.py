@@ -16,8 +16,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .generators import TITLES
+
 __all__ = ["Estimate", "Finding", "Deviation", "cells", "findings", "verdict", "across_machines", "deviations", "combine",
-           "Z_VERDICT", "Z_TOLERANCE", "CLAIMS", "PAPER_CLAIMS", "PAPER_CLAIMS_DIALOG", "STRICT", "BOUNDS", "COMPARABLE"]
+           "Z_VERDICT", "Z_TOLERANCE", "CLAIMS", "COMPARISONS", "COMPARED", "PAPER_CLAIMS", "PAPER_CLAIMS_DIALOG", "STRICT", "BOUNDS", "COMPARABLE"]
 
 #: A margin within this many standard errors of zero is inconclusive (a two-sided 5% level).
 Z_VERDICT = 2.0
@@ -50,9 +52,20 @@ CLAIMS = {
     "no_copying": "at most twice as many generated frames on a training frame as the held-out data have",
     "floor_speed": "the i.i.d. floor scores below ours and AR(2) in speed, against the training video",
 }
+_SIDE_TEXT = {"training": "against the training video", "heldout": "held out"}
+#: The generators compared beyond the paper, ``(a, b)``: is ``a`` ahead of ``b``? Ours against the
+#: best linear model a criterion finds and against copying the recording, and whether that linear
+#: model is better than the paper's AR(2) at all.
+COMPARED = (("ours", "var"), ("ours", "textures"), ("var", "ar2"))
+#: The comparisons beyond the paper (its claims are :data:`CLAIMS`), by key: what each asserts.
+COMPARISONS = {
+    **{f"{a}_over_{b}_{side}_{kind}": f"{TITLES[a]} ahead of {TITLES[b]} in {kind}, {text}"
+       for a, b in COMPARED for side, text in _SIDE_TEXT.items() for kind in ("position", "speed")},
+    "textures_copy": "video textures put more than twice as many generated frames on a training frame as the held-out data have",
+}
 #: Claims that one value is ahead of another; the others admit equality.
 STRICT = ("ahead_training_position", "ahead_training_speed", "ahead_heldout_position", "ahead_heldout_speed",
-          "jumps_without_residuals", "floor_speed")
+          "jumps_without_residuals", "floor_speed", *COMPARISONS)
 #: The paper's own claims (section 5.2) on the structured videos (V1, V2): significantly better
 #: than AR(2) against the training video, and jumps without the residuals.
 PAPER_CLAIMS = ("ahead_training_position", "ahead_training_speed", "jumps_without_residuals")
@@ -193,11 +206,12 @@ def _band(values, ses, bounds: tuple[float, float], names: list[str], z: float) 
 
 
 def findings(results: dict, z: float = Z_VERDICT) -> dict[str, Finding]:
-    """The verdict on every claim of :data:`CLAIMS` that one video's results allow.
+    """The verdict on every claim of :data:`CLAIMS` and every comparison of :data:`COMPARISONS`
+    that one video's results allow.
 
     Comparisons of two generators pair the seeds (the same seed index), so the margin's standard
     error is that of the per-seed differences. A claim needs AR(2) where it names it: without an
-    AR(2) fit (unstable on a split) those claims are absent.
+    AR(2) fit (unstable on a split) those claims are absent, and so for every generator.
 
     Parameters
     ----------
@@ -209,7 +223,7 @@ def findings(results: dict, z: float = Z_VERDICT) -> dict[str, Finding]:
     Returns
     -------
     dict
-        Claim key to :class:`Finding`, in the order of :data:`CLAIMS`.
+        Claim key to :class:`Finding`, in the order of :data:`CLAIMS`, then :data:`COMPARISONS`.
     """
     c = cells(results)
     out: dict[str, tuple] = {}
@@ -229,8 +243,14 @@ def findings(results: dict, z: float = Z_VERDICT) -> dict[str, Finding]:
     floors = [_paired(results, "training", "speed", m, "iid") for m in ("ours", "ar2")]
     floors = [f for f in floors if f is not None]
     out["floor_speed"] = min(floors) if floors else None
+    for a, b in COMPARED:
+        for side in ("training", "heldout"):
+            for kind in ("position", "speed"):
+                out[f"{a}_over_{b}_{side}_{kind}"] = _paired(results, side, kind, a, b)
+    if "memorisation_textures" in c:
+        out["textures_copy"] = (c["memorisation_textures"].mean - 2 * ref.mean, c["memorisation_textures"].se)
     result = {}
-    for key in CLAIMS:
+    for key in [*CLAIMS, *COMPARISONS]:
         if key == "jitter":
             margin, se, v, detail = _band(c["jitter_ours"].mean, c["jitter_ours"].se, BOUNDS["jitter"], [""], z)
         elif key == "spread":

@@ -10,18 +10,35 @@ from __future__ import annotations
 
 import numpy as np
 
-from .baselines import AR2, GaussianIID
+from .baselines import AR2, VAR, GaussianIID
 from .behaviour import BehaviourModel
 from .errors import InputError
+from .video_textures import VideoTextures
 
-__all__ = ["BASELINES", "MODELS", "min_frames", "require_frames", "fit_models", "generate", "generate_with_pose"]
+__all__ = ["BASELINES", "MODELS", "TITLES", "Fits", "min_frames", "require_frames", "fit_models", "generate",
+           "generate_with_pose"]
 
-#: The generators our model is compared with, by name: each a class with ``fit(Y, fps)``,
-#: ``is_stable()`` and ``sample(n_frames, rng) -> (Y, states)`` (:mod:`replicate.baselines`).
-BASELINES = {"ar2": AR2, "iid": GaussianIID}
+#: The generators our model is compared with, by name, in the order of the table's columns: each
+#: a class with ``fit(Y, fps, lengths=None)``, ``is_stable()`` and ``sample(n_frames, rng) ->
+#: (Y, states)``. The AR(2) is the paper's baseline; VAR(p) the best linear model an information
+#: criterion finds; video textures (:mod:`replicate.video_textures`) jump between similar frames
+#: of the recording; the i.i.d. Gaussian is the floor.
+BASELINES = {"ar2": AR2, "var": VAR, "textures": VideoTextures, "iid": GaussianIID}
 #: The generators compared, in the order of the table's columns: ours, ours without its residual
 #: (the same model sampled with ``junction="none"``), and the baselines.
 MODELS = ("ours", "ours_no_residuals", *BASELINES)
+#: Every generator's title in tables and legends.
+TITLES = {"ours": "ours", "ours_no_residuals": "ours, no residuals", "ar2": "AR(2)", "var": "VAR(p)",
+          "textures": "video textures", "iid": "i.i.d. Gaussian (floor)"}
+
+
+class Fits(dict):
+    """The fitted generators by name (:func:`fit_models`), with ``left_out``: ``{name: why}`` for
+    each baseline that is not among them (unstable, or not fittable to these data)."""
+
+    def __init__(self, models: dict, left_out: dict | None = None):
+        super().__init__(models)
+        self.left_out = dict(left_out or {})
 
 
 def min_frames(n_groups: int | None = None, d: int = 0) -> int:
@@ -48,16 +65,19 @@ def require_frames(Y: np.ndarray, n_groups: int | None = None, what: str = "the 
 
 
 def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, segmentation=None, lengths=None,
-               **behaviour_params) -> dict:
+               **behaviour_params) -> Fits:
     """Our behaviour model and every baseline of :data:`BASELINES`, fitted to ``Y``.
+
+    A baseline that cannot be fitted to ``Y`` (VAR with one parameter) or whose fit is unstable
+    (its simulation would diverge) is left out, and ``left_out`` says why; only the paper's
+    AR(2) is required, with ``require_stable_ar2``.
 
     Parameters
     ----------
     Y : (n_frames, d) ndarray
     fps : float
     require_stable_ar2 : bool
-        Refuse a trajectory whose baseline fit is unstable (the AR(2)'s simulation would
-        diverge); with False, such a fit is left out of the result instead.
+        Refuse a trajectory whose AR(2) fit is unstable; with False, it is left out instead.
     segmentation : Segmentation, optional
         Passed to :meth:`BehaviourModel.fit` (nodes found before on the same frames).
     lengths : (n_sequences,) int ndarray, optional
@@ -68,19 +88,29 @@ def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, segme
 
     Returns
     -------
-    dict
-        ``{"ours": BehaviourModel, "ar2": AR2, "iid": GaussianIID}`` (without a baseline
-        that is unstable and not required).
+    Fits
+        ``{"ours": BehaviourModel, "ar2": AR2, ...}``, by the names of :data:`MODELS`.
     """
     Y = np.asarray(Y, float)
     require_frames(Y, behaviour_params.get("n_groups"))
-    baselines = {name: cls().fit(Y, fps, lengths) for name, cls in BASELINES.items()}
-    unstable = [g for g in baselines.values() if not g.is_stable()]
-    if unstable and require_stable_ar2:
-        raise InputError(f"the fit {unstable[0]!r} is unstable: its simulation would diverge; "
-                         "use a longer or smoother trajectory")
+    baselines, left_out = {}, {}
+    for name, cls in BASELINES.items():
+        try:
+            g = cls().fit(Y, fps, lengths)
+        except InputError as err:
+            if name == "ar2":
+                raise
+            left_out[name] = f"cannot be fitted: {err}"
+            continue
+        if g.is_stable():
+            baselines[name] = g
+        elif name == "ar2" and require_stable_ar2:
+            raise InputError(f"the fit {g!r} is unstable: its simulation would diverge; "
+                             "use a longer or smoother trajectory")
+        else:
+            left_out[name] = f"its fit {g!r} is unstable: its simulation would diverge"
     models = {"ours": BehaviourModel(**behaviour_params).fit(Y, fps, lengths, segmentation=segmentation)}
-    return {**models, **{name: g for name, g in baselines.items() if g.is_stable()}}
+    return Fits({**models, **baselines}, left_out)
 
 
 def generate(models: dict, n_frames: int, seed: int, junction: str = "smooth") -> dict:

@@ -18,7 +18,7 @@ from .video import VideoReader, VideoWriter
 __all__ = ["RENDERED", "render_trajectory", "scene_of", "render_in_scene"]
 
 #: The generators whose trajectories are rendered as videos.
-RENDERED = ("ours", "ours_no_residuals", "ar2")
+RENDERED = ("ours", "ours_no_residuals", "ar2", "var", "textures")
 
 
 def render_trajectory(fitter: AAMFitter, Y: np.ndarray, T: np.ndarray, size: tuple[int, int], path,

@@ -27,7 +27,7 @@ RUN_KEYS = ("video", "name", "label", "setting", "tracking", "timings")
 SIDES = ("training", "heldout")
 #: Keys every evaluation has (:func:`replicate.evaluation.assemble`).
 _REQUIRED = ("frames", "fps", "d", "params", "heldout", "scores", "claims", "memorisation", "dispersion",
-             "dispersion_se", "per_seed", "groups", "segmentation", "findings")
+             "dispersion_se", "per_seed", "groups", "baselines", "left_out", "segmentation", "findings")
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ class Evaluation:
     Attributes
     ----------
     data : dict
-    frames, fps, d, params, heldout, claims, memorisation, dispersion, groups, segmentation : dict or number
+    frames, fps, d, params, heldout, claims, memorisation, dispersion, groups, baselines, left_out, segmentation : dict or number
         The schema's entries of those names.
     """
 
@@ -176,6 +176,10 @@ class Evaluation:
                 lines.append(f"  {m:18s} " + "   ".join(f"{k} {s}" for k, s in kinds.items()))
             if "note" in self.heldout and side == "heldout":
                 lines.append(f"  note: {self.heldout['note']}")
+        lines.append("baselines as fitted to the training video")
+        lines += [f"  {m:18s} " + ", ".join(f"{k} {v}" for k, v in settings.items())
+                  for m, settings in self.baselines["training"].items() if settings]
+        lines += [f"  {m:18s} left out: {why}" for m, why in self.left_out["training"].items()]
         lines.append("claims")
         lines += [f"  {k:30s} {f}" for k, f in self.findings().items()]
         return "\n".join(lines)

@@ -139,8 +139,8 @@ class VideoRun:
                 "tracking": self.tracked.report(), "timings": self.timings}
 
     def render(self, folder, seconds: float = 60.0, pose: bool = True, progress: bool = False) -> dict:
-        """Stage 3: render the first ``seconds`` of ours, ours without residuals and AR(2) as
-        ``folder/generated-NAME.mp4``, in the video's own scene.
+        """Stage 3: render the first ``seconds`` of every generator of
+        :data:`replicate.rendering.RENDERED` as ``folder/generated-NAME.mp4``, in the video's own scene.
 
         With ``pose``, each generator is refitted with the head's pose as four more dimensions,
         cut at the appearance's nodes (:func:`replicate.generators.generate_with_pose`), so the

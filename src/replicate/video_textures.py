@@ -120,6 +120,12 @@ class VideoTextures(RequiresFit):
         self.frames_ = Y
         return self
 
+    def settings(self) -> dict:
+        """What the fit chose from the data: ``sigma`` (the temperature), ``window`` (frames each
+        side of a compared frame) and ``jumps_per_frame`` (the mean number of jumps kept)."""
+        kept = self.probabilities_[:, 1:] > 0
+        return {"sigma": self.sigma_, "window": WINDOW, "jumps_per_frame": float(kept.sum(axis=1).mean())}
+
     def is_stable(self) -> bool:
         """Always True: every generated frame is a training frame."""
         return True

@@ -15,7 +15,7 @@ from ..archives import load_trajectory
 from ..behaviour import BehaviourModel
 from ..compare import Overlap
 from ..evaluation import Fitted
-from ..generators import BASELINES, MODELS
+from ..generators import BASELINES, MODELS, Fits
 from ..outputs import MARKER
 
 __all__ = ["folder", "done", "read_json", "overlaps_to_json", "load_track", "save_models", "load_fit", "load_seed"]
@@ -61,16 +61,18 @@ def save_models(path: Path, prefix: str, models: dict) -> None:
         model.save(path / f"{prefix}{name}")
 
 
-def _load_models(path: Path, prefix: str) -> dict:
+def _load_models(path: Path, prefix: str, left_out: dict) -> Fits:
     models = {"ours": BehaviourModel.load(path / f"{prefix}ours.npz")}
-    return {**models, **{name: cls.load(path / f"{prefix}{name}.npz") for name, cls in BASELINES.items()
-                         if (path / f"{prefix}{name}.npz").is_file()}}
+    return Fits({**models, **{name: cls.load(path / f"{prefix}{name}.npz") for name, cls in BASELINES.items()
+                              if (path / f"{prefix}{name}.npz").is_file()}}, left_out)
 
 
 def load_fit(path: Path) -> Fitted:
     """A fit task's result."""
     meta = read_json(path / "fit.json")
-    return Fitted(_load_models(path, ""), _load_models(path, "split-") if meta["split"] else None,
+    left_out = meta["left_out"]
+    return Fitted(_load_models(path, "", left_out["models"]),
+                  _load_models(path, "split-", left_out["split"]) if meta["split"] else None,
                   meta["n_train"], meta["seconds"])
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..evaluation import OVERLAPS
+from ..evaluation import MEASURED, OVERLAPS
 from ..generators import MODELS
 from ..io import write_bytes_atomic, write_text_atomic
 from ..results import Evaluation
@@ -18,11 +18,17 @@ from .plan import label
 
 __all__ = ["TABLE_COLUMNS", "SUMMARY_COLUMNS", "tables", "write_table"]
 
-#: The per-seed claim measures of :func:`replicate.evaluation.run_seed`: ``(generator, measure)``.
-CLAIMS = {"jump_ratio_ours": ("ours", "jump_ratio"), "jump_ratio_no_residuals": ("ours_no_residuals", "jump_ratio"),
-          "jitter_ours": ("ours", "jitter"), "jitter_ar2": ("ar2", "jitter"),
-          "swings_ours": ("ours", "swings"), "swings_ar2": ("ar2", "swings"),
-          "memorisation_ours": ("ours", "memorisation"), "memorisation_ar2": ("ar2", "memorisation")}
+#: The per-seed measures of :func:`replicate.evaluation.run_seed`, by their keys' prefixes: ``MEASURE_GENERATOR``.
+_MEASURES = ("jump_ratio", *MEASURED)
+
+
+def _measure_of(key: str) -> tuple[str, str]:
+    """``(generator, measure)`` of a per-seed measure's key (``jitter_ar2``: AR(2)'s jitter)."""
+    measure = next(m for m in _MEASURES if key.startswith(m + "_"))
+    generator = key[len(measure) + 1:]
+    return ("ours_no_residuals" if generator == "no_residuals" else generator), measure
+
+
 #: The tidy table's columns before the grid's parameters are spliced in after ``setting``.
 TABLE_COLUMNS = ("video", "setting", "K", "n", "m", "seed", "generator", "measure", "training", "heldout",
                  "error", "task")
@@ -40,8 +46,8 @@ def _seed_values(record: dict) -> dict:
             value = {side: record["scores"][side].get(m, {}).get(kind, {}).get("mu", np.nan) for side in _SIDES}
             if not (np.isnan(value["training"]) and np.isnan(value["heldout"])):
                 values[(m, kind)] = value
-    for name, key in CLAIMS.items():
-        values[key] = {"training": float(record["measures"][name]), "heldout": np.nan}
+    for name, value in record["measures"].items():
+        values[_measure_of(name)] = {"training": float(value), "heldout": np.nan}
     return values
 
 

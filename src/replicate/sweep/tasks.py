@@ -89,7 +89,9 @@ def fit_task(root, task: Task, track, params: dict, train_share: float):
         if fitted.split is not None:
             store.save_models(tmp, "split-", fitted.split)
         write_json(tmp / "fit.json", {"params": params, "split": fitted.split is not None,
-                                       "n_train": fitted.n_train, "seconds": fitted.seconds})
+                                       "n_train": fitted.n_train, "seconds": fitted.seconds,
+                                       "left_out": {"models": fitted.models.left_out,
+                                                    "split": fitted.split.left_out if fitted.split is not None else {}}})
         return fitted
     return _stage(root, task, compute, store.load_fit, (track,))
 
