@@ -21,3 +21,4 @@ chapters:
   - file: book/interpretations
     sections:
       - file: book/sweep
+  - file: book/baselines

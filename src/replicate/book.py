@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["video_html", "publish_video", "markdown_table", "findings_table", "VERDICT_MARKS"]
+__all__ = ["video_html", "publish_video", "markdown_table", "findings_table", "across_machines_table", "VERDICT_MARKS"]
 
 
 def video_html(src: str, width: int | None = None, caption: str | None = None):
@@ -117,13 +117,16 @@ def markdown_table(rows, header) -> str:
 VERDICT_MARKS = {"holds": "✔ holds", "fails": "✘ fails", "inconclusive": "? inconclusive"}
 
 
-def findings_table(results: dict) -> str:
+def findings_table(results: dict, claims: dict | None = None) -> str:
     """A Markdown table of every claim's verdict (rows) on each video (columns).
 
     Parameters
     ----------
     results : dict
         Column title to an :class:`~replicate.results.Evaluation`.
+    claims : dict, optional
+        Claim key to its text, the rows (default :data:`replicate.findings.CLAIMS`, the paper's
+        and the book's claims; :data:`~replicate.findings.COMPARISONS` for those beyond the paper).
 
     Returns
     -------
@@ -135,10 +138,50 @@ def findings_table(results: dict) -> str:
 
     found = {title: r.findings() for title, r in results.items()}
     rows = []
-    for key, text in CLAIMS.items():
+    for key, text in (claims or CLAIMS).items():
         cells = []
         for f in (found[title].get(key) for title in results):
             cells.append("–" if f is None else f"{VERDICT_MARKS[f.verdict]}: {f.margin:+.3f} ± {f.se:.3f}"
                          + (f" ({f.detail})" if f.detail else ""))
         rows.append([text] + cells)
     return markdown_table(rows, ["claim"] + list(results))
+
+
+def across_machines_table(recorded: dict, claims: dict, titles: dict) -> tuple[str, list[str]]:
+    """The recorded table's verdicts across machines (``tests/expected/table1.json``): claims
+    (rows) on each recorded video (columns), with the margin's spread over the ensemble of
+    machine-like runs and how many of those runs gave each verdict.
+
+    Parameters
+    ----------
+    recorded : dict
+        The recorded table (``verdicts``, ``ensemble_verdicts``; ``tests/table_run.py``).
+    claims : dict
+        Claim key to its text, the rows (:data:`replicate.findings.CLAIMS` or ``COMPARISONS``).
+    titles : dict
+        Recorded video name to its column title, in the columns' order (videos not recorded are left out).
+
+    Returns
+    -------
+    table : str
+    verdicts : list of str
+        Every verdict across machines the table shows.
+    """
+    from .findings import combine
+
+    shown = [v for v in titles if v in recorded["verdicts"]]
+    rows, verdicts = [], []
+    for key, text in claims.items():
+        row = [text]
+        for v in shown:
+            rec = recorded["verdicts"][v].get(key)
+            if rec is None:
+                row.append("–")
+                continue
+            runs = [rec["verdict"]] + [m[v][key] for m in recorded["ensemble_verdicts"].values() if key in m[v]]
+            count = combine(runs)
+            row.append(f"{VERDICT_MARKS[rec['across_machines']]} (spread {rec['spread']:.3f}; "
+                       + ", ".join(f"{n} {k}" for k, n in count.items() if n) + f" of {len(runs)} runs)")
+            verdicts.append(rec["across_machines"])
+        rows.append(row)
+    return markdown_table(rows, ["claim"] + [titles[v] for v in shown]), verdicts

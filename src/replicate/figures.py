@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["frame_strip", "draw_landmarks", "mode_gallery", "fit_before_after", "errors_over_time", "trajectory_3d",
+__all__ = ["frame_strip", "draw_landmarks", "mode_gallery", "fit_before_after", "errors_over_time", "trajectory_3d", "training_against_heldout",
            "basin_plot", "capacity_curves", "acceleration_spectrum", "overlap_scores"]
 
 
@@ -400,4 +400,54 @@ def overlap_scores(evaluations: dict, generators: dict | None = None):
         axes[row, 0].set_ylabel("Bhattacharyya overlap")
     fig.legend(loc="lower center", ncol=len(generators), fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
+    return fig
+
+
+def training_against_heldout(evaluations: dict, generators: dict | None = None):
+    """Each generator's overlap against its training video (x) and held out (y), per video.
+
+    A generator that learned the behaviour lies near the diagonal; one that copies its recording
+    lies far right of it: excellent against what it copied, no better than the others on data
+    it never saw.
+
+    Parameters
+    ----------
+    evaluations : dict of str to replicate.results.Evaluation
+        One per video, keyed by its label (written beside its points).
+    generators : dict of str to str, optional
+        The generators to draw and their legend titles (default: every generator of
+        :data:`replicate.generators.MODELS` but ours without residuals).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Columns: position, speed; ±2 standard errors over the seeds on both axes.
+    """
+    import matplotlib.pyplot as plt
+
+    from .generators import MODELS, TITLES
+
+    generators = generators or {m: TITLES[m] for m in MODELS if m != "ours_no_residuals"}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.8))
+    markers = "osD^vP*X"
+    for ax, kind in zip(axes, ("position", "speed")):
+        for k, (m, label) in enumerate(generators.items()):
+            points = [(title, ev.score("training", m, kind), ev.score("heldout", m, kind))
+                      for title, ev in evaluations.items()]
+            points = [(t, a, b) for t, a, b in points if a is not None and b is not None]
+            if not points:
+                continue
+            x, y = np.array([a.mean for _, a, _ in points]), np.array([b.mean for _, _, b in points])
+            ax.errorbar(x, y, xerr=[2 * a.se for _, a, _ in points], yerr=[2 * b.se for _, _, b in points],
+                        fmt=markers[k % len(markers)], color=f"C{k}", label=label, capsize=2, ms=5)
+            for (t, _, _), xi, yi in zip(points, x, y):
+                ax.annotate(t, (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=6, color=f"C{k}")
+        lo = min(ax.get_xlim()[0], ax.get_ylim()[0])
+        ax.plot([lo, 1], [lo, 1], color="0.6", lw=0.8, ls="--")
+        ax.set_xlabel(f"{kind} overlap, against the training video")
+        ax.set_ylabel(f"{kind} overlap, held out")
+        ax.set_title(kind, fontsize=10)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
     return fig
