@@ -28,9 +28,11 @@ def _estimate(score) -> str:
 
 
 def headline_table(evaluations: dict) -> str:
-    """A Markdown table: per video, ours and AR(2) held out (mean ± standard error) and the verdicts."""
+    """A Markdown table: per video, ours and AR(2) held out (mean ± standard error), the verdicts on
+    the claims, and in how many of position and speed ours is conclusively ahead of each stronger
+    baseline held out."""
     from replicate.book import markdown_table
-    from replicate.findings import combine
+    from replicate.findings import CLAIMS, combine
 
     rows = []
     for name, ev in evaluations.items():
@@ -38,11 +40,16 @@ def headline_table(evaluations: dict) -> str:
         for kind in ("position", "speed"):
             ours, ar2 = ev.score("heldout", "ours", kind), ev.score("heldout", "ar2", kind)
             cells.append("–" if ours is None or ar2 is None else f"{_estimate(ours)} vs {_estimate(ar2)}")
-        counts = combine(list(ev.verdicts().values()))
+        verdicts = ev.verdicts()
+        counts = combine([v for k, v in verdicts.items() if k in CLAIMS])
+        beyond = []
+        for g in ("var", "textures"):
+            held = [verdicts[k] for k in (f"ours_over_{g}_heldout_{kind}" for kind in ("position", "speed")) if k in verdicts]
+            beyond.append(f"{held.count('holds')} of {len(held)}" if held else "–")
         rows.append([f"{ev.label} `{name}`", f"{ev.frames}", *cells,
-                     f"{counts['holds']} hold, {counts['fails']} fail, {counts['inconclusive']} inconclusive"])
+                     f"{counts['holds']} hold, {counts['fails']} fail, {counts['inconclusive']} inconclusive", *beyond])
     return markdown_table(rows, ["video", "frames", "held out, position: ours vs AR(2)", "speed: ours vs AR(2)",
-                                 "claims"])
+                                 "claims", "ours ahead of VAR(p), held out", "… of video textures"])
 
 
 def main(argv=None) -> int:

@@ -159,6 +159,7 @@ def _tracked(args, tracked, warn: bool = True) -> dict:
 # --- subcommands ------------------------------------------------------------------------------------
 
 def cmd_run(args) -> None:
+    from .generators import MODELS
     from .run import VideoRun
 
     _check_video(args)
@@ -186,11 +187,12 @@ def cmd_run(args) -> None:
     for side, title in (("training", "against the training video"), ("heldout", "held out")):
         print(f"{title} ({evaluation.heldout['kind']})" if side == "heldout" else title)
         table = evaluation.table(side)
-        for m in ("ours", "ar2"):
+        left_out = evaluation.left_out["training" if side == "training" or "split" not in evaluation.left_out else "split"]
+        for m in (m for m in MODELS if m != "ours_no_residuals"):
             if m not in table:
-                print(f"  {m:5s} -: {evaluation.heldout['note']}")
+                print(f"  {m:8s} -: left out, {left_out.get(m, 'not fitted')}")
                 continue
-            print(f"  {m:5s} " + "   ".join(f"{kind} {s.mean:.3f} ± {s.se:.3f}" for kind, s in table[m].items()))
+            print(f"  {m:8s} " + "   ".join(f"{kind} {s.mean:.3f} ± {s.se:.3f}" for kind, s in table[m].items()))
     print(f"results in {out}")
 
 
