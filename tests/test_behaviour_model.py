@@ -577,3 +577,12 @@ def test_an_unstable_baseline_is_left_out_and_says_so(source, monkeypatch):
     assert "left out" in results.summary()
     fold = folds(source[0], FPS, n_seeds=1, n_groups=5, n_neighbours=N_NEIGHBOURS)["folds"][0]
     assert "var" not in fold["scores"] and "VAR(p) has no score here" in fold["note"]
+
+
+def test_a_baseline_that_cannot_fit_one_parameter_is_left_out(source):
+    from replicate.generators import fit_models, generate
+
+    models = fit_models(source[0][:, :1], FPS, n_groups=5, n_neighbours=N_NEIGHBOURS)
+    assert "var" not in models and "at least 2 parameters" in models.left_out["var"]
+    assert {"ours", "ar2", "textures", "iid"} <= set(models)
+    assert "var" not in generate(models, 200, seed=0)
