@@ -19,6 +19,8 @@ import pandas as pd
 import pytest
 
 from replicate.errors import InputError
+from replicate.evaluation import MEASURED, OVERLAPS
+from replicate.generators import MODELS
 from replicate.outputs import MARKER
 from replicate.sweep import run_sweep
 from replicate.sweepfile import read_sweep
@@ -120,8 +122,15 @@ def test_same_results_as_evaluate_run_serially(inputs, baseline):
 def test_table_is_tidy_and_written(baseline):
     table = baseline.table
     good = table[table.video != "bad"]
-    # 2 videos x 2 settings x 2 seeds x (4 generators x 2 overlaps + 8 claim measures)
-    assert len(good) == 2 * 2 * 2 * 16 and (good.error == "").all()
+    # per video x setting x seed: every generator scored, its 2 overlaps and its seeded measures,
+    # and ours' junction ratios with and without the residual
+    assert (good.error == "").all()
+    for _, rows in good.groupby(["video", "setting", "seed"]):
+        scored = set(rows[rows.measure == "position"].generator)
+        assert {"ours", "ours_no_residuals", "ar2", "textures", "iid"} <= scored <= set(MODELS)
+        expected = ({(g, k) for g in scored for k in OVERLAPS} | {("ours", "jump_ratio"), ("ours_no_residuals", "jump_ratio")}
+                    | {(g, m) for g in scored - {"ours_no_residuals"} for m in MEASURED})
+        assert set(zip(rows.generator, rows.measure)) == expected and len(rows) == len(expected)
     assert not good.duplicated(["video", "setting", "seed", "generator", "measure"]).any()
     assert good.loc[good.measure.isin(["position", "speed"]), ["training", "heldout"]].notna().all().all()
     for stem in ("table", "summary"):
