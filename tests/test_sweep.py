@@ -147,7 +147,7 @@ def test_bad_video_gives_error_rows_and_the_others_complete(baseline):
     assert bad.error.str.startswith("track: ").all() and bad.error.str.contains("bad.mp4").all()
     assert not bad.error.str.contains("\n").any()
     assert baseline.errors == 4
-    assert baseline.computed["track"] == 3 and baseline.computed["seed"] == 12
+    assert baseline.computed["track"] == baseline.computed["baselines"] == 3 and baseline.computed["seed"] == 12
 
 
 def test_killed_worker_table_complete_and_equal(inputs, baseline, tmp_path):
@@ -186,13 +186,13 @@ def test_interrupted_sweep_resumes_without_recomputing(inputs, baseline, tmp_pat
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGINT, err
     before = tasks_done(out)
-    total = sum(baseline.computed.values()) - 9           # the 9 tasks of the bad video never store a result
+    total = sum(baseline.computed.values()) - 10          # the 10 tasks of the bad video never store a result
     assert 0 < len(before) < total
     outcome = run_sweep(read_sweep(inputs / "sweep.toml", out=out), workers=2, progress=False)
     after = tasks_done(out)
     assert all(after[p] == t for p, t in before.items())   # what finished was not rewritten
     assert sum(outcome.reused.values()) == len(before)
-    assert len(after) == total and sum(outcome.computed.values()) - 9 == total - len(before)
+    assert len(after) == total and sum(outcome.computed.values()) - 10 == total - len(before)
     pd.testing.assert_frame_equal(outcome.table, baseline.table)
 
 

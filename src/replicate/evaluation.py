@@ -26,13 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import findings, measures
+from . import findings, generators, measures
 from .compare import Overlap, compare, paired_test
 from .errors import InputError
 from .generators import BASELINES, MODELS, TITLES, Fits, fit_models, generate
 from .results import Evaluation
 
-__all__ = ["evaluate", "fit", "run_seed", "assemble", "score_ours", "folds", "N_FOLDS", "leave_one_out", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE", "MEASURED",
+__all__ = ["evaluate", "fit", "fit_baselines", "run_seed", "assemble", "score_ours", "folds", "N_FOLDS", "leave_one_out", "Fitted", "miss_probabilities", "default_n_seeds", "TRAIN_SHARE", "MEASURED",
            "OVERLAPS", "RARE", "DISPERSION_MODES", "MIN_GENERATED_FRAMES", "SEED_RANGE"]
 
 #: Share of the frames the models are trained on, for held-out scores without a second take.
@@ -130,8 +130,25 @@ class Fitted:
     seconds: float
 
 
+def fit_baselines(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None,
+                  train_share: float = TRAIN_SHARE) -> tuple[Fits, Fits | None]:
+    """The baselines :func:`fit` needs (:func:`replicate.generators.fit_baselines`): fitted to
+    ``Y``, and, without a ``reference``, to its first ``train_share``; None for that without one."""
+    Y = np.asarray(Y, float)
+    _check_share(train_share)
+    split = None
+    if reference is None:
+        split = generators.fit_baselines(Y[:int(round(train_share * len(Y)))], fps, require_stable_ar2=False)
+    return generators.fit_baselines(Y, fps), split
+
+
+def _check_share(train_share: float) -> None:
+    if not 0 < train_share < 1:
+        raise InputError(f"train_share={train_share} must lie strictly between 0 and 1")
+
+
 def fit(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, train_share: float = TRAIN_SHARE,
-        **behaviour_params) -> Fitted:
+        baselines: tuple | None = None, **behaviour_params) -> Fitted:
     """Fit every generator to ``Y`` (and, without a ``reference``, to its first ``train_share``).
 
     Parameters
@@ -141,6 +158,9 @@ def fit(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, train
     reference : (n_reference, d) ndarray, optional
     train_share : float
         In (0, 1).
+    baselines : tuple, optional
+        :func:`fit_baselines` of the same ``Y``, ``reference`` and ``train_share``, fitted
+        before: they do not depend on ``behaviour_params`` (a sweep's settings share them).
     **behaviour_params
         Passed to :class:`replicate.behaviour.BehaviourModel`.
 
@@ -149,14 +169,14 @@ def fit(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, train
     Fitted
     """
     Y = np.asarray(Y, float)
-    if not 0 < train_share < 1:
-        raise InputError(f"train_share={train_share} must lie strictly between 0 and 1")
+    _check_share(train_share)
     t = time.perf_counter()
-    models = fit_models(Y, fps, **behaviour_params)
+    models = fit_models(Y, fps, baselines=None if baselines is None else baselines[0], **behaviour_params)
     split, n = None, len(Y)
     if reference is None:
         n = int(round(train_share * len(Y)))
-        split = fit_models(Y[:n], fps, require_stable_ar2=False, **behaviour_params)
+        split = fit_models(Y[:n], fps, require_stable_ar2=False, baselines=None if baselines is None else baselines[1],
+                           **behaviour_params)
     return Fitted(models, split, n, time.perf_counter() - t)
 
 

@@ -15,8 +15,8 @@ from .behaviour import BehaviourModel
 from .errors import InputError
 from .video_textures import VideoTextures
 
-__all__ = ["BASELINES", "MODELS", "TITLES", "Fits", "min_frames", "require_frames", "fit_models", "generate",
-           "generate_with_pose"]
+__all__ = ["BASELINES", "MODELS", "TITLES", "Fits", "min_frames", "require_frames", "fit_baselines", "fit_models",
+           "generate", "generate_with_pose"]
 
 #: The generators our model is compared with, by name, in the order of the table's columns: each
 #: a class with ``fit(Y, fps, lengths=None)``, ``is_stable()`` and ``sample(n_frames, rng) ->
@@ -64,35 +64,15 @@ def require_frames(Y: np.ndarray, n_groups: int | None = None, what: str = "the 
                          f"2d + 3 = {2 * d + 3} for the AR(2) fit): use a longer video or fewer groups")
 
 
-def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, segmentation=None, lengths=None,
-               **behaviour_params) -> Fits:
-    """Our behaviour model and every baseline of :data:`BASELINES`, fitted to ``Y``.
+def fit_baselines(Y: np.ndarray, fps: float, lengths=None, require_stable_ar2: bool = True) -> Fits:
+    """Every baseline of :data:`BASELINES` fitted to ``Y``, ``(n_frames, d)``.
 
     A baseline that cannot be fitted to ``Y`` (VAR with one parameter) or whose fit is unstable
     (its simulation would diverge) is left out, and ``left_out`` says why; only the paper's
-    AR(2) is required, with ``require_stable_ar2``.
-
-    Parameters
-    ----------
-    Y : (n_frames, d) ndarray
-    fps : float
-    require_stable_ar2 : bool
-        Refuse a trajectory whose AR(2) fit is unstable; with False, it is left out instead.
-    segmentation : Segmentation, optional
-        Passed to :meth:`BehaviourModel.fit` (nodes found before on the same frames).
-    lengths : (n_sequences,) int ndarray, optional
-        ``Y`` as several sequences concatenated (hmmlearn's convention): no model learns the
-        step from one sequence's end to the next one's start.
-    **behaviour_params
-        Passed to :class:`BehaviourModel` (``n_groups``, ``n_neighbours``, ``every``, ...).
-
-    Returns
-    -------
-    Fits
-        ``{"ours": BehaviourModel, "ar2": AR2, ...}``, by the names of :data:`MODELS`.
+    AR(2) is required, with ``require_stable_ar2`` (with False, it is left out instead). None
+    depends on our model's settings, so a sweep fits them once per trajectory.
     """
     Y = np.asarray(Y, float)
-    require_frames(Y, behaviour_params.get("n_groups"))
     baselines, left_out = {}, {}
     for name, cls in BASELINES.items():
         try:
@@ -109,8 +89,41 @@ def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, segme
                              "use a longer or smoother trajectory")
         else:
             left_out[name] = f"its fit {g!r} is unstable: its simulation would diverge"
-    models = {"ours": BehaviourModel(**behaviour_params).fit(Y, fps, lengths, segmentation=segmentation)}
-    return Fits({**models, **baselines}, left_out)
+    return Fits(baselines, left_out)
+
+
+def fit_models(Y: np.ndarray, fps: float, require_stable_ar2: bool = True, segmentation=None, lengths=None,
+               baselines: Fits | None = None, **behaviour_params) -> Fits:
+    """Our behaviour model and every baseline of :data:`BASELINES` (:func:`fit_baselines`), fitted to ``Y``.
+
+    Parameters
+    ----------
+    Y : (n_frames, d) ndarray
+    fps : float
+    require_stable_ar2 : bool
+        Refuse a trajectory whose AR(2) fit is unstable; with False, it is left out instead.
+    segmentation : Segmentation, optional
+        Passed to :meth:`BehaviourModel.fit` (nodes found before on the same frames).
+    lengths : (n_sequences,) int ndarray, optional
+        ``Y`` as several sequences concatenated (hmmlearn's convention): no model learns the
+        step from one sequence's end to the next one's start.
+    baselines : Fits, optional
+        :func:`fit_baselines` of the same ``Y`` and ``lengths``, fitted before (a sweep's
+        settings share them); default: fitted here.
+    **behaviour_params
+        Passed to :class:`BehaviourModel` (``n_groups``, ``n_neighbours``, ``every``, ...).
+
+    Returns
+    -------
+    Fits
+        ``{"ours": BehaviourModel, "ar2": AR2, ...}``, by the names of :data:`MODELS`.
+    """
+    Y = np.asarray(Y, float)
+    require_frames(Y, behaviour_params.get("n_groups"))
+    if baselines is None:
+        baselines = fit_baselines(Y, fps, lengths, require_stable_ar2)
+    ours = BehaviourModel(**behaviour_params).fit(Y, fps, lengths, segmentation=segmentation)
+    return Fits({"ours": ours, **baselines}, baselines.left_out)
 
 
 def generate(models: dict, n_frames: int, seed: int, junction: str = "smooth") -> dict:

@@ -2,11 +2,12 @@
 
 The task graph follows the pipeline::
 
-    track(video) ──▶ fit(video, setting) ──▶ seed(video, setting, s) ──┐
-                          └───────────────────────────────────────────┴──▶ setting(video, setting)
+    track(video) ──▶ baselines(video) ──▶ fit(video, setting) ──▶ seed(video, setting, s) ──┐
+                                                 └───────────────────────────────────────────┴──▶ setting(video, setting)
 
-Each video is tracked once and its trajectory is reused by every setting; each setting is fitted
-once per video (settings differing only in ``junction`` share the fit); each seed is generated and
+Each video is tracked once and its trajectory is reused by every setting; the baselines, which
+no setting changes, are fitted once per video; our model is fitted once per video and setting
+(settings differing only in ``junction`` share the fit); each seed is generated and
 scored once (:func:`replicate.evaluation.run_seed`); the setting task assembles the seeds into the
 ``results.json`` of :func:`replicate.evaluation.evaluate` (:func:`replicate.evaluation.assemble`),
 so a sweep's numbers are those of ``evaluate`` run serially, bit for bit. The trajectories and
@@ -42,7 +43,7 @@ from . import store
 from .cluster import connect, dashboard as dashboard_of
 from .plan import STAGES, Task, code_version, label, plan
 from .tables import SUMMARY_COLUMNS, TABLE_COLUMNS, tables, write_table
-from .tasks import Failed, fit_task, seed_task, setting_task, track_task
+from .tasks import Failed, baselines_task, fit_task, seed_task, setting_task, track_task
 
 __all__ = ["run_sweep", "code_version", "plan", "Task", "Failed", "SweepOutcome", "STAGES", "TABLE_COLUMNS",
            "SUMMARY_COLUMNS"]
@@ -179,6 +180,8 @@ def _submit(client, root: str, t: Task, deps: list, sweep: Sweep, entries: dict,
     name = f"{t.stage}-{t.key}"
     if t.stage == "track":
         return client.submit(track_task, root, t, entries[t.video], key=name)
+    if t.stage == "baselines":
+        return client.submit(baselines_task, root, t, *deps, sweep.train_share, key=name)
     setting = settings[t.setting]
     if t.stage == "fit":
         params = {k: x for k, x in setting.items() if k != "junction"}

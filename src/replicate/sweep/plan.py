@@ -17,7 +17,7 @@ from ..sweepfile import AUTO, Sweep
 __all__ = ["STAGES", "Task", "code_version", "plan", "label"]
 
 #: The stages of the graph, in the order they run.
-STAGES = ("track", "fit", "seed", "setting")
+STAGES = ("track", "baselines", "fit", "seed", "setting")
 #: The package, whose source makes up :func:`code_version`.
 _PACKAGE = Path(__file__).resolve().parent.parent
 
@@ -42,8 +42,8 @@ class Task:
         Its folder's name: a hash of its inputs.
     video, setting, seed
         Where in the sweep it belongs (``setting`` is the label of :func:`label`).
-    track, fit : str or None
-        The keys of the track and fit tasks it reads.
+    track, baselines, fit : str or None
+        The keys of the track, baselines and fit tasks it reads.
     seeds : tuple of str
         The keys of the seed tasks it reads (a setting task).
     """
@@ -54,13 +54,15 @@ class Task:
     setting: str | None = None
     seed: int | None = None
     track: str | None = None
+    baselines: str | None = None
     fit: str | None = None
     seeds: tuple = ()
 
     @property
     def deps(self) -> tuple:
         """``((stage, key), ...)``: the tasks it reads, in the order its function takes them."""
-        named = tuple((stage, k) for stage, k in (("track", self.track), ("fit", self.fit)) if k)
+        named = tuple((stage, k) for stage, k in (("track", self.track), ("baselines", self.baselines),
+                                                   ("fit", self.fit)) if k)
         return named + tuple(("seed", k) for k in self.seeds)
 
 
@@ -115,11 +117,14 @@ def plan(sweep: Sweep, code: str | None = None) -> dict:
                       else folder_digest(v.reference_annotations)}
         tk = _key(stage="track", code=code, frames=v.frames, **source)
         tasks[("track", tk)] = Task("track", tk, v.name)
+        # the baselines do not depend on the settings: every setting's fit reads the same
+        bk = _key(stage="baselines", code=code, track=tk, train_share=sweep.train_share)
+        tasks[("baselines", bk)] = Task("baselines", bk, v.name, track=tk)
         for setting in sweep.settings:
             params = {k: x for k, x in setting.items() if k != "junction"}
             name = label(setting)
             fk = _key(stage="fit", code=code, track=tk, params=params, train_share=sweep.train_share)
-            tasks.setdefault(("fit", fk), Task("fit", fk, v.name, name, track=tk))
+            tasks.setdefault(("fit", fk), Task("fit", fk, v.name, name, track=tk, baselines=bk))
             run = dict(code=code, fit=fk, pairs=sweep.pairs, junction=setting["junction"])
             seeds = []
             for s in range(sweep.seed, sweep.seed + sweep.n_seeds):

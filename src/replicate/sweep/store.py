@@ -18,7 +18,8 @@ from ..evaluation import Fitted
 from ..generators import BASELINES, MODELS, Fits
 from ..outputs import MARKER
 
-__all__ = ["folder", "done", "read_json", "overlaps_to_json", "load_track", "save_models", "load_fit", "load_seed"]
+__all__ = ["folder", "done", "read_json", "overlaps_to_json", "load_track", "save_models", "load_baselines", "load_fit",
+           "load_seed"]
 
 
 def folder(root, stage: str, key: str) -> Path:
@@ -61,10 +62,18 @@ def save_models(path: Path, prefix: str, models: dict) -> None:
         model.save(path / f"{prefix}{name}")
 
 
-def _load_models(path: Path, prefix: str, left_out: dict) -> Fits:
-    models = {"ours": BehaviourModel.load(path / f"{prefix}ours.npz")}
+def _load_models(path: Path, prefix: str, left_out: dict, ours: bool = True) -> Fits:
+    models = {"ours": BehaviourModel.load(path / f"{prefix}ours.npz")} if ours else {}
     return Fits({**models, **{name: cls.load(path / f"{prefix}{name}.npz") for name, cls in BASELINES.items()
                               if (path / f"{prefix}{name}.npz").is_file()}}, left_out)
+
+
+def load_baselines(path: Path) -> tuple[Fits, Fits | None]:
+    """A baselines task's result: the baselines fitted to the trajectory, and to its split's part (or None)."""
+    meta = read_json(path / "baselines.json")
+    left_out = meta["left_out"]
+    return (_load_models(path, "", left_out["models"], ours=False),
+            _load_models(path, "split-", left_out["split"], ours=False) if meta["split"] else None)
 
 
 def load_fit(path: Path) -> Fitted:

@@ -13,14 +13,14 @@ from pathlib import Path
 
 from ..archives import load_trajectory, save_run_trajectories, split_source
 from ..errors import one_line
-from ..evaluation import assemble, fit, run_seed
+from ..evaluation import assemble, fit, fit_baselines, run_seed
 from ..io import write_json, write_npz_atomic
 from ..outputs import output_folder
 from ..sweepfile import VideoEntry
 from . import store
 from .plan import Task
 
-__all__ = ["Failed", "track_task", "fit_task", "seed_task", "setting_task"]
+__all__ = ["Failed", "track_task", "baselines_task", "fit_task", "seed_task", "setting_task"]
 
 
 @dataclass(frozen=True)
@@ -81,10 +81,26 @@ def track_task(root, task: Task, entry: VideoEntry):
     return _stage(root, task, compute, store.load_track, ())
 
 
-def fit_task(root, task: Task, track, params: dict, train_share: float):
-    """Fit every generator for one setting; store the models (``.npz``, no pickle) and ``fit.json``."""
+def baselines_task(root, task: Task, track, train_share: float):
+    """Fit every baseline, once for all settings (:func:`replicate.evaluation.fit_baselines`);
+    store them (``.npz``) and ``baselines.json``."""
     def compute(tmp: Path, track):
-        fitted = fit(track["Y"], track["fps"], reference=track["reference"], train_share=train_share, **params)
+        models, split = fit_baselines(track["Y"], track["fps"], reference=track["reference"], train_share=train_share)
+        store.save_models(tmp, "", models)
+        if split is not None:
+            store.save_models(tmp, "split-", split)
+        write_json(tmp / "baselines.json", {"split": split is not None, "left_out": {
+            "models": models.left_out, "split": split.left_out if split is not None else {}}})
+        return models, split
+    return _stage(root, task, compute, store.load_baselines, (track,))
+
+
+def fit_task(root, task: Task, track, baselines, params: dict, train_share: float):
+    """Fit our model for one setting beside the ``baselines`` (:func:`baselines_task`); store
+    every model (``.npz``, no pickle) and ``fit.json``."""
+    def compute(tmp: Path, track, baselines):
+        fitted = fit(track["Y"], track["fps"], reference=track["reference"], train_share=train_share,
+                     baselines=baselines, **params)
         store.save_models(tmp, "", fitted.models)
         if fitted.split is not None:
             store.save_models(tmp, "split-", fitted.split)
@@ -93,7 +109,7 @@ def fit_task(root, task: Task, track, params: dict, train_share: float):
                                        "left_out": {"models": fitted.models.left_out,
                                                     "split": fitted.split.left_out if fitted.split is not None else {}}})
         return fitted
-    return _stage(root, task, compute, store.load_fit, (track,))
+    return _stage(root, task, compute, store.load_fit, (track, baselines))
 
 
 def seed_task(root, task: Task, track, fitted, pairs: str, junction: str):
