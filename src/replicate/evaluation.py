@@ -171,12 +171,12 @@ def fit(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, train
     Y = np.asarray(Y, float)
     _check_share(train_share)
     t = time.perf_counter()
-    models = fit_models(Y, fps, baselines=None if baselines is None else baselines[0], **behaviour_params)
+    whole, part = baselines or (None, None)
+    models = fit_models(Y, fps, baselines=whole, **behaviour_params)
     split, n = None, len(Y)
     if reference is None:
         n = int(round(train_share * len(Y)))
-        split = fit_models(Y[:n], fps, require_stable_ar2=False, baselines=None if baselines is None else baselines[1],
-                           **behaviour_params)
+        split = fit_models(Y[:n], fps, require_stable_ar2=False, baselines=part, **behaviour_params)
     return Fitted(models, split, n, time.perf_counter() - t)
 
 
@@ -387,6 +387,7 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
     unvisited = np.setdiff1d(np.arange(len(sizes)), visited)
     p_miss = miss_probabilities(bm.vlmm_, len(drawn), rng=seed)
     seg = bm.segmentation_
+    fits = {side: m for side, m in (("training", fitted.models), ("split", fitted.split)) if m is not None}
     results = {
         "frames": len(Y), "fps": float(fps), "d": Y.shape[1],
         "params": {"n_groups": bm.n_groups_, "n_neighbours": seg.n_neighbours, "every": seg.every,
@@ -405,10 +406,8 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
                             and k != "memorisation_singleton_pieces"},
                          "reference": measures.memorisation(held, train),
                          "singleton_pieces": means["memorisation_singleton_pieces"]},
-        "baselines": {side: {m: g.settings() for m, g in models.items() if m in BASELINES}
-                      for side, models in (("training", fitted.models), ("split", fitted.split)) if models is not None},
-        "left_out": {side: dict(models.left_out) for side, models in (("training", fitted.models), ("split", fitted.split))
-                     if models is not None},
+        "baselines": {side: {m: g.settings() for m, g in models.items() if m in BASELINES} for side, models in fits.items()},
+        "left_out": {side: dict(models.left_out) for side, models in fits.items()},
         "dispersion": {**{m: means[f"dispersion_{m}"].tolist() for m in generated},
                        "piece_weighted": measures.piece_weighted_spread(Y, bm.pieces_).tolist(),
                        "reference": measures.dispersion(held, train).tolist()},

@@ -62,26 +62,29 @@ def save_models(path: Path, prefix: str, models: dict) -> None:
         model.save(path / f"{prefix}{name}")
 
 
-def _load_models(path: Path, prefix: str, left_out: dict, ours: bool = True) -> Fits:
-    models = {"ours": BehaviourModel.load(path / f"{prefix}ours.npz")} if ours else {}
-    return Fits({**models, **{name: cls.load(path / f"{prefix}{name}.npz") for name, cls in BASELINES.items()
-                              if (path / f"{prefix}{name}.npz").is_file()}}, left_out)
+def _load_baselines(path: Path, prefix: str, left_out: dict) -> Fits:
+    return Fits({name: cls.load(path / f"{prefix}{name}.npz") for name, cls in BASELINES.items()
+                 if (path / f"{prefix}{name}.npz").is_file()}, left_out)
 
 
 def load_baselines(path: Path) -> tuple[Fits, Fits | None]:
     """A baselines task's result: the baselines fitted to the trajectory, and to its split's part (or None)."""
     meta = read_json(path / "baselines.json")
     left_out = meta["left_out"]
-    return (_load_models(path, "", left_out["models"], ours=False),
-            _load_models(path, "split-", left_out["split"], ours=False) if meta["split"] else None)
+    return (_load_baselines(path, "", left_out["models"]),
+            _load_baselines(path, "split-", left_out["split"]) if meta["split"] else None)
 
 
 def load_fit(path: Path) -> Fitted:
-    """A fit task's result."""
+    """A fit task's result: its own model of ours, beside the baselines task's models it read
+    (``fit.json`` names that task; the baselines are stored there once for every setting)."""
     meta = read_json(path / "fit.json")
-    left_out = meta["left_out"]
-    return Fitted(_load_models(path, "", left_out["models"]),
-                  _load_models(path, "split-", left_out["split"]) if meta["split"] else None,
+    models, split = load_baselines(path.parent.parent / "baselines" / meta["baselines"])
+
+    def with_ours(prefix: str, baselines: Fits) -> Fits:
+        return Fits({"ours": BehaviourModel.load(path / f"{prefix}ours.npz"), **baselines}, baselines.left_out)
+
+    return Fitted(with_ours("", models), with_ours("split-", split) if meta["split"] else None,
                   meta["n_train"], meta["seconds"])
 
 

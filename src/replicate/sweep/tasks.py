@@ -96,18 +96,16 @@ def baselines_task(root, task: Task, track, train_share: float):
 
 
 def fit_task(root, task: Task, track, baselines, params: dict, train_share: float):
-    """Fit our model for one setting beside the ``baselines`` (:func:`baselines_task`); store
-    every model (``.npz``, no pickle) and ``fit.json``."""
+    """Fit our model for one setting beside the ``baselines`` (:func:`baselines_task`); store it
+    (``.npz``, no pickle) and ``fit.json``, which names the baselines task (its models stay there)."""
     def compute(tmp: Path, track, baselines):
         fitted = fit(track["Y"], track["fps"], reference=track["reference"], train_share=train_share,
                      baselines=baselines, **params)
-        store.save_models(tmp, "", fitted.models)
+        store.save_models(tmp, "", {"ours": fitted.models["ours"]})
         if fitted.split is not None:
-            store.save_models(tmp, "split-", fitted.split)
-        write_json(tmp / "fit.json", {"params": params, "split": fitted.split is not None,
-                                       "n_train": fitted.n_train, "seconds": fitted.seconds,
-                                       "left_out": {"models": fitted.models.left_out,
-                                                    "split": fitted.split.left_out if fitted.split is not None else {}}})
+            store.save_models(tmp, "split-", {"ours": fitted.split["ours"]})
+        write_json(tmp / "fit.json", {"params": params, "split": fitted.split is not None, "baselines": task.baselines,
+                                       "n_train": fitted.n_train, "seconds": fitted.seconds})
         return fitted
     return _stage(root, task, compute, store.load_fit, (track, baselines))
 
