@@ -114,8 +114,9 @@ def test_matches_histogram2d_on_random_data():
 
 @pytest.mark.parametrize("chunk", [30, 20000])
 def test_counting_a_few_pairs_at_a_time_changes_nothing(monkeypatch, chunk):
-    """The generated points are counted over runs of pairs bounded by CHUNK_CELLS: one pair at a
-    time (30) or about 28 (20000), the overlaps are those of histogram2d, bit for bit alike."""
+    """The generated points are counted over runs of pairs sharing their first dimension, bounded
+    by CHUNK_CELLS: one pair at a time (30) or a whole run (20000); the overlaps are those of
+    histogram2d, bit for bit alike."""
     from replicate import compare
 
     R = gaussian(1500, 6, seed=4)
@@ -243,3 +244,21 @@ def test_overlap_lies_in_the_unit_interval(R, G):
 def test_bad_input(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_bins_are_those_of_a_search_of_the_edges_at_every_edge():
+    """compare._codes guesses each bin by arithmetic: on points at every edge, one ulp either
+    side of it, far outside the grid and in it, its bins are those of
+    searchsorted(side="right"), the last in-range bin closed."""
+    from replicate import compare
+
+    R = gaussian(800, 3, seed=8) * [1.0, 1e-3, 1e4]
+    edges = bin_edges(R)
+    X = R.copy()
+    for j, e in enumerate(edges):
+        tried = np.r_[e, np.nextafter(e, -np.inf), np.nextafter(e, np.inf), -1e30, 1e30]
+        X[:len(tried), j] = tried
+    expected = np.column_stack([np.searchsorted(e, X[:, j], side="right") for j, e in enumerate(edges)])
+    for j, e in enumerate(edges):
+        expected[X[:, j] == e[-1], j] = len(e) - 1
+    np.testing.assert_array_equal(compare._codes(X, edges), expected)

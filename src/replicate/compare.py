@@ -170,12 +170,27 @@ def _pair_indices(d: int, pairs: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _codes(X: np.ndarray, edges: list[np.ndarray]) -> np.ndarray:
-    """``(n_points, d)`` bin index per dimension: 0 underflow, 1..n_j in range, n_j + 1 overflow."""
-    codes = np.empty(X.shape, dtype=np.int64)
+    """``(n_points, d)`` bin index per dimension: 0 underflow, 1..n_j in range, n_j + 1 overflow.
+
+    The edges are equally spaced, so the bin is guessed by arithmetic and then moved to the one
+    whose edges hold the point: the bins of ``searchsorted(edges, x, side="right")``, exactly
+    (a search per dimension took a third of the counting on the 20000-frame dialog)."""
+    n_edges = np.array([len(e) for e in edges])
+    padded = np.full((len(edges), n_edges.max() + 2), np.inf)     # -inf, the edges, +inf
+    padded[:, 0] = -np.inf
     for j, e in enumerate(edges):
-        c = np.searchsorted(e, X[:, j], side="right")
-        c[X[:, j] == e[-1]] = len(e) - 1          # the last in-range bin is closed
-        codes[:, j] = c
+        padded[j, 1:len(e) + 1] = e
+    first, width = padded[:, 1], padded[:, 2] - padded[:, 1]
+    codes = (np.floor(np.clip((X - first) / width, -1, n_edges - 1)) + 1).astype(np.int64)
+    flat, row = padded.ravel(), np.arange(len(edges)) * padded.shape[1]
+    while True:                    # round-off puts a guess at most a bin off
+        below, above = X < flat[row + codes], X >= flat[row + codes + 1]
+        if not (below.any() or above.any()):
+            break
+        codes += above.astype(np.int64) - below
+    last = padded[np.arange(len(edges)), n_edges]
+    closed = X == last                              # the last in-range bin is closed
+    codes[closed] = np.broadcast_to(n_edges - 1, X.shape)[closed]
     return codes
 
 
@@ -243,17 +258,23 @@ def _overlap(R: np.ndarray, G: np.ndarray, pairs: str, digest: tuple | None = No
     # (point, pair) cell took half of V3's evaluation); the counts are divided by all points, so
     # generated points in cells the reference leaves empty, the overflow bins included, lower
     # the overlap
-    codes = _codes(G, edges).T.astype(np.int32)            # (d, n_points): a pair's rows are contiguous
+    codes = np.ascontiguousarray(_codes(G, edges).T)   # (d, n_points): a dimension's row is contiguous
     size = n_bins[I] * n_bins[J]
-    step = max(1, CHUNK_CELLS // max(len(G), int(size.max())))
     gen_counts = np.zeros(len(ref_keys), np.int64)
-    for lo in range(0, len(I), step):
-        i, j, base = I[lo:lo + step], J[lo:lo + step], offset[lo]
-        local = (offset[lo:lo + step] - base).astype(np.int32)[:, None]
-        dense = np.bincount((codes[i] * n_bins[j].astype(np.int32)[:, None] + codes[j] + local).ravel(),
-                            minlength=int(offset[lo:lo + step][-1] + size[lo:lo + step][-1] - base))
-        a, b = np.searchsorted(ref_pair, [lo, lo + step])
-        gen_counts[a:b] = dense[ref_keys[a:b] - base]
+    # a run of pairs sharing their first dimension i (I is sorted) at a time, at most
+    # CHUNK_CELLS (point, pair) cells: the first code is then a row broadcast, not a gather
+    first = np.flatnonzero(np.r_[True, I[1:] != I[:-1], True])
+    step = max(1, CHUNK_CELLS // len(G))
+    for a, b in zip(first[:-1], first[1:]):
+        for lo in range(a, b, step):
+            hi = min(lo + step, b)
+            j, base = J[lo:hi], offset[lo]
+            cells = np.multiply.outer(n_bins[j], codes[I[lo]])
+            cells += codes[j]
+            cells += (offset[lo:hi] - base)[:, None]
+            dense = np.bincount(cells.ravel(), minlength=int(offset[hi - 1] + size[hi - 1] - base))
+            kept = slice(*np.searchsorted(ref_pair, [lo, hi]))
+            gen_counts[kept] = dense[ref_keys[kept] - base]
     weights = np.sqrt(ref_counts / len(R) * (gen_counts / len(G)))
     per_pair = np.bincount(ref_pair, weights=weights, minlength=len(I))
     return Overlap.from_pairs(np.minimum(per_pair, 1.0), np.column_stack([I, J]))
