@@ -107,3 +107,18 @@ def test_with_the_pose_option_the_face_moves(tracked_clip, tmp_path, own_nodes):
     # the head moves about as much as the tracked head does, around the same place
     assert 0.3 < centres.std(axis=0).sum() / tracked_centres.std(axis=0).sum() < 3
     assert np.linalg.norm(centres.mean(axis=0) - tracked_centres.mean(axis=0)) < 3 * tracked_centres.std(axis=0).sum()
+
+
+def test_with_the_pose_video_textures_copy_the_recorded_poses(tracked_clip):
+    """Given the generators fitted to the appearance, the video textures are not fitted again
+    with the pose: their walk is the appearance's, each frame with the pose it was tracked with."""
+    from replicate import generators
+
+    _, _, tracked, fps = tracked_clip
+    models = generators.fit_models(tracked.c, fps)
+    moving = generators.generate_with_pose(tracked.c, tracked.T, fps, 100, seed=0, models=models,
+                                           segmentation=models["ours"].segmentation_)
+    c, frames = models["textures"].sample(100, rng=0)
+    np.testing.assert_array_equal(moving["textures"][0], c)
+    np.testing.assert_array_equal(moving["textures"][1], tracked.T[frames])
+    assert list(moving) == [m for m in generators.MODELS if m in moving] and "ar2" in moving

@@ -64,8 +64,9 @@ def require_frames(Y: np.ndarray, n_groups: int | None = None, what: str = "the 
                          f"2d + 3 = {2 * d + 3} for the AR(2) fit): use a longer video or fewer groups")
 
 
-def fit_baselines(Y: np.ndarray, fps: float, lengths=None, require_stable_ar2: bool = True) -> Fits:
-    """Every baseline of :data:`BASELINES` fitted to ``Y``, ``(n_frames, d)``.
+def fit_baselines(Y: np.ndarray, fps: float, lengths=None, require_stable_ar2: bool = True,
+                  names=tuple(BASELINES)) -> Fits:
+    """The baselines of :data:`BASELINES` named by ``names`` (default: all) fitted to ``Y``, ``(n_frames, d)``.
 
     A baseline that cannot be fitted to ``Y`` (VAR with one parameter) or whose fit is unstable
     (its simulation would diverge) is left out, and ``left_out`` says why; only the paper's
@@ -74,7 +75,8 @@ def fit_baselines(Y: np.ndarray, fps: float, lengths=None, require_stable_ar2: b
     """
     Y = np.asarray(Y, float)
     baselines, left_out = {}, {}
-    for name, cls in BASELINES.items():
+    for name in names:
+        cls = BASELINES[name]
         try:
             g = cls().fit(Y, fps, lengths)
         except InputError as err:
@@ -150,7 +152,8 @@ def generate(models: dict, n_frames: int, seed: int, junction: str = "smooth") -
 
 
 def generate_with_pose(Y: np.ndarray, T: np.ndarray, fps: float, n_frames: int, seed: int,
-                       junction: str = "smooth", segmentation=None, **behaviour_params) -> dict:
+                       junction: str = "smooth", segmentation=None, models: dict | None = None,
+                       **behaviour_params) -> dict:
     """Generate the head's motion with its appearance: every generator fitted to ``Y`` with the
     pose as four more dimensions (:class:`replicate.scene.PoseCoordinates`).
 
@@ -169,6 +172,12 @@ def generate_with_pose(Y: np.ndarray, T: np.ndarray, fps: float, n_frames: int, 
         are then cut where those of the appearance are, and mean shift is not run again (a
         quarter of the fit's time on the 20000-frame dialog). By default the nodes are found on
         the appearance and pose together.
+    models : dict, optional
+        The generators fitted to ``Y`` alone (:func:`fit_models`). Those that copy the
+        recording's frames (``copies_frames``: video textures) walk as they do there, ``seed``'s
+        walk of :func:`generate`, each frame with the pose it was recorded with, and are not
+        fitted again (the pose is part of the frame they copy; their fit was half the time of
+        the dialog's refit).
     **behaviour_params
         As in :func:`fit_models`.
 
@@ -180,9 +189,15 @@ def generate_with_pose(Y: np.ndarray, T: np.ndarray, fps: float, n_frames: int, 
     """
     from .scene import PoseCoordinates
 
+    copying = {name: g for name, g in (models or {}).items() if getattr(g, "copies_frames", False)}
     pose = PoseCoordinates().fit(T, Y)
     YP = np.c_[Y, pose.transform(T)]
-    models = fit_models(YP, fps, require_stable_ar2=False, segmentation=segmentation, **behaviour_params)
-    gen = generate(models, n_frames, seed, junction=junction)
+    baselines = fit_baselines(YP, fps, require_stable_ar2=False, names=[n for n in BASELINES if n not in copying])
+    fitted = fit_models(YP, fps, segmentation=segmentation, baselines=baselines, **behaviour_params)
+    gen = generate(fitted, n_frames, seed, junction=junction)
     d = Y.shape[1]
-    return {m: (gen[m][:, :d], pose.inverse_transform(gen[m][:, d:])) for m in MODELS if m in gen}
+    out = {m: (gen[m][:, :d], pose.inverse_transform(gen[m][:, d:])) for m in MODELS if m in gen}
+    for name, g in copying.items():
+        c, frames = g.sample(n_frames, rng=seed)
+        out[name] = (c, np.asarray(T)[frames])
+    return {m: out[m] for m in MODELS if m in out}

@@ -144,7 +144,8 @@ class VideoRun:
 
         With ``pose``, each generator is refitted with the head's pose as four more dimensions,
         cut at the appearance's nodes (:func:`replicate.generators.generate_with_pose`), so the
-        head moves; the scores stay those of the appearance alone.
+        head moves (the video textures, which copy recorded frames, copy their poses too); the
+        scores stay those of the appearance alone.
         """
         from .generators import generate_with_pose
         from .rendering import RENDERED, render_in_scene
@@ -159,7 +160,8 @@ class VideoRun:
             ours = self.models["ours"]    # its nodes and its band: the pose adds dimensions, no choices
             moving = generate_with_pose(self.Y, self.tracked.result.T, self.fps, n, settings["seed"],
                                         junction=settings["junction"], segmentation=ours.segmentation_,
-                                        n_groups=self.settings.get("n_groups"), group_band=ours.group_band_)
+                                        models=self.models, n_groups=self.settings.get("n_groups"),
+                                        group_band=ours.group_band_)
             shown = {m: moving[m] for m in RENDERED if m in moving}
         else:
             shown = {m: (self.generated[m][:n], None) for m in RENDERED if m in self.generated}

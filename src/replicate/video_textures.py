@@ -90,6 +90,8 @@ class VideoTextures(RequiresFit):
     """
 
     _fit_call = "fit(Y, fps)"
+    #: ``sample``'s states are the indices of the training frames it copies.
+    copies_frames = True
 
     def fit(self, Y, fps: float, lengths=None) -> "VideoTextures":
         """Build the pruned transition graph of ``Y``, ``(n_frames, d)`` (several sequences
