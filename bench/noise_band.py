@@ -1,10 +1,11 @@
 """High frequencies of noisy data: a known behaviour model's trajectory plus white measurement
 noise, generated with the groups on every frequency, on the band below 5 Hz, and by the default rule.
 
-The known model is the paper's Gaussian groups fitted to an action grammar (as in
-``tests/test_jitter.py``); its 6000-frame sample gets noise of each ``--levels`` times each
+The known model is the paper's Gaussian groups fitted to an action grammar (``known_sample`` of
+``tests/test_behaviour_model.py``); its 6000-frame sample gets noise of each ``--levels`` times each
 parameter's spread. Printed per level and band: the steps' lag-1 autocorrelation (the default
-fits the groups to the band below 5 Hz where it is negative), the acceleration power above 5 Hz
+fits the groups to the band below 5 Hz where it is negative, or where groups fitted to every
+frequency give back less than 0.7 of the data's power above 5 Hz), the acceleration power above 5 Hz
 of the generated trajectories against the data's (target 0.7-1.3), and the speed overlap with the
 data, over ``--seeds``.
 
@@ -23,7 +24,7 @@ from replicate.compare import compare
 from replicate.measures import high_frequency_ratio
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from test_behaviour_model import FPS, behaviour_source  # noqa: E402  (the tests' action grammar)
+from test_behaviour_model import FPS, known_sample  # noqa: E402  (the tests' known behaviour model)
 
 
 def main():
@@ -31,8 +32,7 @@ def main():
     ap.add_argument("--levels", type=float, nargs="+", default=[0.0, 0.05, 0.1, 0.2, 0.3])
     ap.add_argument("--seeds", type=int, nargs="+", default=[3, 4])
     args = ap.parse_args()
-    known = BehaviourModel(group_density="gaussian").fit(behaviour_source(6000, seed=5, noise=0.01)[0], FPS)
-    sample = known.sample(6000, rng=1)[0]
+    sample = known_sample()
     print("| noise | step autocorrelation | groups on | power above 5 Hz | speed overlap |")
     print("|---|---|---|---|---|")
     for level in args.levels:

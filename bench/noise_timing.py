@@ -1,7 +1,7 @@
 """Where a noisy trajectory's high frequencies go in the groups: the reconstructions and their timings.
 
-The known model of ``tests/test_jitter.py`` (the paper's Gaussian groups) gives a 6000-frame
-sample; white noise of ``--level`` times each parameter's spread is added, and the default model
+The known model of ``tests/test_behaviour_model.py`` (``known_sample``: the paper's Gaussian
+groups) gives a 6000-frame sample; white noise of ``--level`` times each parameter's spread is added, and the default model
 is fitted to it. Printed, as shares of the data's acceleration power above 5 Hz within its pieces
 (accelerations across a node left out):
 
@@ -31,15 +31,14 @@ from replicate.jitter import jitter_sources
 from replicate.measures import acceleration_power
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from test_behaviour_model import FPS, behaviour_source  # noqa: E402  (the tests' action grammar)
+from test_behaviour_model import FPS, known_sample  # noqa: E402  (the tests' known behaviour model)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--level", type=float, default=0.1)
     args = ap.parse_args()
-    known = BehaviourModel(group_density="gaussian").fit(behaviour_source(6000, seed=5, noise=0.01)[0], FPS)
-    sample = known.sample(6000, rng=1)[0]
+    sample = known_sample()
     Y = sample + args.level * sample.std(axis=0) * np.random.default_rng(2).standard_normal(sample.shape)
     model = BehaviourModel().fit(Y, FPS)
     pieces = model.pieces_

@@ -60,6 +60,16 @@ def behaviour_source(n_frames, seed=0, d=4, jitter=0.02, noise=0.03, hold=8, dur
     return Y + noise * rng.standard_normal(Y.shape), np.concatenate(actions)[:n_frames]
 
 
+def known_sample(n_frames=6000):
+    """``n_frames`` sampled from a known behaviour model: the paper's Gaussian groups, on every
+    frequency, fitted to 6000 frames of the action source; its settings are given, so that
+    the data do not move with the generator's defaults."""
+    from replicate.behaviour import BehaviourModel
+
+    known = BehaviourModel(group_density="gaussian", group_band=0).fit(behaviour_source(6000, seed=5, noise=0.01)[0], FPS)
+    return known.sample(n_frames, rng=1)[0]
+
+
 def true_actions(model, actions):
     """The action of each fitted piece (the one whose middle frame it contains), -1 if it
     contains none or several."""

@@ -7,7 +7,7 @@ from replicate.behaviour import BehaviourModel
 from replicate.errors import InputError
 from replicate.jitter import SOURCES, jitter_sources
 from replicate.measures import acceleration_power, high_frequency_ratio
-from test_behaviour_model import FPS, N_NEIGHBOURS, behaviour_source
+from test_behaviour_model import FPS, N_NEIGHBOURS, behaviour_source, known_sample
 
 
 @pytest.fixture(scope="module")
@@ -58,43 +58,28 @@ def test_bad_requests_are_refused(model, source):
         jitter_sources(model, source, FPS, seeds=())
 
 
-@pytest.fixture(scope="module")
-def known_sample():
-    """6000 frames sampled from a known behaviour model: the paper's Gaussian groups fitted to
-    the action source, fixed here so that the data do not move with the generator's defaults."""
-    known = BehaviourModel(group_density="gaussian").fit(behaviour_source(6000, seed=5, noise=0.01)[0], FPS)
-    return known.sample(6000, rng=1)[0]
-
-
-#: At 10% measurement noise the steps are still positively correlated (0.41), so the groups model
-#: every frequency, and the default keeps 0.63-0.65 of the data's power above 5 Hz. Split there, the
-#: data's power above 5 Hz is 0.48 in the groups' reconstructions and 0.32 in their misfits, and
-#: 0.2 in twice their covariance, which misfits drawn apart from the pieces lose; the smooth
-#: junctions take another 0.16 off the pieces. Fitted to the band below 5 Hz the same data keep
-#: 0.96-1.02, but the book's AAM rows lose held-out speed with it (0.011-0.026): the rule that
-#: tells noise from motion there is issue 29's. A held-out check (both ways fitted to the first
-#: 60%, the band where it scores higher by 2 standard errors over 4 seeds) takes the band here
-#: (+0.0072 +- 0.0005) and keeps V1, V2 and the real clips on every frequency, but the 3000-frame
-#: dialog sits on its edge: over the recorded ensemble's runs its gain ranged from -0.0009 to
-#: +0.0062 against seed errors of 0.0013-0.003, and 4 of 11 runs took the band, a coin flip that
-#: moved the dialog's cells without the corrections by up to 0.97 (its jump ratio's spread).
-_MODERATE = "issue 29: at 10% noise the default keeps 0.63-0.65 of the power above 5 Hz"
+@pytest.fixture(scope="module", name="known_sample")
+def known_sample_fixture():
+    return known_sample()
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("level", [0.05, pytest.param(0.1, marks=pytest.mark.xfail(reason=_MODERATE, strict=True)),
-                                   0.2, 0.3])
+@pytest.mark.parametrize("level", [0.05, 0.1, 0.15, 0.2, 0.3])
 def test_the_default_keeps_the_high_frequencies_of_noisy_data(known_sample, level):
     """A known model's trajectory plus white measurement noise of ``level`` times each
     parameter's spread. The default generation keeps its acceleration power above 5 Hz within
-    the jitter claim's 0.7-1.3 (measured, seeds 3-4: 0.90-0.95 at 5%, where the steps carry the
-    motion and the groups every frequency; about 1 at 20% and 30%, where the steps are noise and
-    the groups model the band below 5 Hz; at 10% it does not, see ``_MODERATE``); the noise
-    added once more on top lands above 1.3 (1.6-2.0), so the band tells a doubled noise apart."""
+    the jitter claim's 0.7-1.3 (measured, seeds 3-4: 0.90-0.95 at 5%, where the groups model
+    every frequency; 0.96-1.03 from 10% on, where they model the band below 5 Hz). At 20% and
+    30% the steps are noise (negatively correlated), which sets the band. At 10% and 15% they
+    are not (+0.41, +0.13), but groups fitted to every frequency give back 0.64 and 0.59 of the
+    data's power above 5 Hz, and the fit's check of that takes the band: split at 10%, the data's
+    power above 5 Hz is 0.48 in the groups' reconstructions, 0.32 in their misfits and 0.2 in
+    twice their covariance, which misfits drawn apart from the pieces lose. The noise added
+    once more on top lands above 1.3 (1.6-2.0), so the band tells a doubled noise apart."""
     sd = level * known_sample.std(axis=0)
     Y = known_sample + sd * np.random.default_rng(2).standard_normal(known_sample.shape)
     model = BehaviourModel().fit(Y, FPS)
-    assert model.group_band_ == (5.0 if level >= 0.2 else 0.0)
+    assert model.group_band_ == (5.0 if level >= 0.1 else 0.0)
     for seed in (3, 4):
         X = model.sample(6000, rng=seed)[0]
         twice = X + sd * np.random.default_rng(seed).standard_normal(X.shape)

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .generators import TITLES
+from .measures import HIGH_FREQUENCY_BOUNDS
 
 __all__ = ["Estimate", "Finding", "Deviation", "cells", "findings", "verdict", "across_machines", "deviations", "combine",
            "Z_VERDICT", "Z_TOLERANCE", "CLAIMS", "COMPARISONS", "COMPARED", "PAPER_CLAIMS", "PAPER_CLAIMS_DIALOG", "STRICT", "BOUNDS", "COMPARABLE"]
@@ -31,7 +32,7 @@ Z_TOLERANCE = 4.0
 #: Bounds on our generated trajectories (closed ranges): acceleration power above 5 Hz against
 #: the training's (``jitter``), the junction/within step ratio (``junction``), and the spread of
 #: each of the first six modes against the training's (``spread``).
-BOUNDS = {"jitter": (0.7, 1.3), "junction": (0.0, 1.3), "spread": (0.85, 1.15)}
+BOUNDS = {"jitter": HIGH_FREQUENCY_BOUNDS, "junction": (0.0, 1.3), "spread": (0.85, 1.15)}
 #: "Comparable" to AR(2) (the paper's claim on the dialog): a mean overlap at most this much lower.
 COMPARABLE = 0.02
 

@@ -10,7 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["junction_jumps", "high_frequency_ratio", "acceleration_power", "swing_rate", "memorisation", "dispersion",
+#: The acceleration power above 5 Hz generated behaviour should have, against its data's
+#: (:func:`high_frequency_ratio`): the jitter claim's bounds.
+HIGH_FREQUENCY_BOUNDS = (0.7, 1.3)
+
+__all__ = ["HIGH_FREQUENCY_BOUNDS", "junction_jumps", "high_frequency_ratio", "acceleration_power", "swing_rate", "memorisation", "dispersion",
            "piece_weighted_spread", "group_spread_shares", "spread", "dispersion_se"]
 
 

@@ -10,7 +10,7 @@ import numpy as np
 from .._checks import RequiresFit, as_trajectory, check_count, check_fitted, check_fps, position_in_sequence, sequence_lengths
 from ..errors import InputError
 from ..io import read_model, save_model
-from ..measures import spread
+from ..measures import HIGH_FREQUENCY_BOUNDS, spread
 from .groups import DENSITIES, GroupModel, split_vector
 from .clustering import GroupingResult, group_subtrajectories
 from .segmentation import Segmentation, segment
@@ -42,6 +42,11 @@ SMOOTH_FRAMES = 4
 #: (:func:`default_group_band`): the jitter claim's 5 Hz, or a fifth of the frame rate for
 #: slower videos.
 GROUP_BAND = 5.0
+#: Frames generated, and their seed, to check whether groups fitted to every frequency give the
+#: data's high frequencies back (:meth:`BehaviourModel.fit`): on 10000, the check's spread over
+#: seeds is 0.02-0.1 on the book's trajectories.
+CHECK_FRAMES = 10000
+CHECK_SEED = 0
 #: The paper's fixed settings, the raw timings of its sub-trajectory vectors, its Gaussian groups, and
 #: generated timings made monotone by their running maximum.
 PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0, "group_density": "gaussian",
@@ -282,7 +287,17 @@ class BehaviourModel(RequiresFit):
         through a low-pass at ``group_band`` Hz, and the members' misfits, taken against the
         trajectory itself, carry what lies above. 0 fits them to every frequency. Default: from
         the data, :func:`default_group_band` (5 Hz where the frame steps are negatively
-        correlated, as measurement noise makes them, else 0).
+        correlated, as measurement noise makes them, else 0); where that is 0 and the model has
+        its residual process, the fit then checks the groups: if :data:`CHECK_FRAMES` frames
+        generated from them have less than 0.7 of the data's acceleration power above 5 Hz (the
+        jitter claim's lower bound, :data:`~replicate.measures.HIGH_FREQUENCY_BOUNDS`), they are
+        fitted again below 5 Hz. Kept modes can absorb noise that is not strong enough to turn
+        the steps' correlation negative, and drawn pieces do not give it back: on a known
+        model's trajectory plus white noise of 10% and 15% of its spread (step autocorrelation
+        +0.41, +0.13), every frequency gave back 0.64 and 0.59 of the data's power above 5 Hz,
+        the band 0.96-1.03. On the book's AAM trajectories the check reads 0.87-1.29, so they
+        keep every frequency, which serves them better held out (fitted below 5 Hz they lost
+        0.011-0.026 of held-out speed overlap).
     junction : {"smooth", "early", "linear", "condition", "none"}, default "smooth"
         How :meth:`sample`'s pieces meet (see :meth:`sample_pieces`).
 
@@ -308,6 +323,9 @@ class BehaviourModel(RequiresFit):
         The smallest time step of a generated piece used, relative to its mean step.
     group_band_ : float
         The band the groups were fitted to (Hz; 0 for every frequency).
+    generated_high_frequencies_ : float or None
+        The fit's check of groups fitted to every frequency (see ``group_band``): their
+        generated acceleration power above 5 Hz against the data's; None where it did not run.
     residuals_ : list of (n_k, d) ndarray, or None
         Per group, its members' misfits (each piece's frames minus its projection on the
         group's kept modes, at its own timings, without its last frame, the next piece's
@@ -430,8 +448,21 @@ class BehaviourModel(RequiresFit):
                              "n_neighbours (more nodes), or pass a longer trajectory")
         p_min = default_p_min(len(pieces)) if self.p_min is None else self.p_min
         epsilon = default_p_min(len(pieces)) if self.epsilon is None else self.epsilon
-        self.group_band_ = default_group_band(Y, fps, lengths) if self.group_band is None else float(self.group_band)
-        shapes = _low_passed(Y, fps, self.group_band_, lengths) if self.group_band_ > 0 else Y
+        band = default_group_band(Y, fps, lengths) if self.group_band is None else float(self.group_band)
+        self._fit_groups(Y, fps, lengths, seg, pieces, K, p_min, epsilon, band)
+        self.generated_high_frequencies_ = None
+        if self.group_band is None and band == 0 and self.residual_process:
+            # the groups may have kept the data's high frequencies in modes whose draws do not
+            # give them back: then fit them below the band, where the misfits carry those
+            self.generated_high_frequencies_ = self._generated_high_frequencies(Y)
+            if self.generated_high_frequencies_ < HIGH_FREQUENCY_BOUNDS[0]:
+                self._fit_groups(Y, fps, lengths, seg, pieces, K, p_min, epsilon, min(GROUP_BAND, fps / 5))
+        return self
+
+    def _fit_groups(self, Y, fps, lengths, seg, pieces, K, p_min, epsilon, band):
+        """Everything :meth:`fit` learns from the pieces, with the groups fitted below ``band`` Hz (0: every frequency)."""
+        self.group_band_ = band
+        shapes = _low_passed(Y, fps, band, lengths) if band > 0 else Y
         sub = extract_subtrajectories(shapes, pieces, fps, self.n_samples)
         grouping = group_subtrajectories(sub.s.reshape(len(pieces), -1), K)
         self.time_weight_ = self._time_weight(Y, sub.delta)
@@ -457,7 +488,15 @@ class BehaviourModel(RequiresFit):
         self.groups_, self.vlmm_ = groups, vlmm
         self.fps_, self.d_, self.n_groups_ = fps, Y.shape[1], K
         self.residuals_ = self._member_misfits(Y, sub, vectors) if self.residual_process else None
-        return self
+
+    def _generated_high_frequencies(self, Y: np.ndarray) -> float:
+        """The acceleration power above :data:`GROUP_BAND` Hz (at most a fifth of the frame rate)
+        of :data:`CHECK_FRAMES` frames generated with :data:`CHECK_SEED`, against ``Y``'s
+        (:func:`replicate.measures.high_frequency_ratio`)."""
+        from ..measures import high_frequency_ratio
+
+        X = self.sample(CHECK_FRAMES, rng=CHECK_SEED)[0]
+        return float(high_frequency_ratio(X, Y, self.fps_, min(GROUP_BAND, self.fps_ / 5)))
 
     def _member_misfits(self, Y: np.ndarray, sub, vectors: np.ndarray) -> list[np.ndarray]:
         """:attr:`residuals_`: each piece projected on its group's kept modes, turned back into
@@ -684,6 +723,7 @@ class BehaviourModel(RequiresFit):
                           residual_lengths=np.array([len(r) for r in self.residuals_]))
         meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_, "time_weight": self.time_weight_,
                 "timing_floor": self.timing_floor_, "group_band": self.group_band_,
+                "generated_high_frequencies": self.generated_high_frequencies_,
                 "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
                 "vlmm": self.vlmm_.to_dict()}
         return save_model(path, _KIND, arrays, meta)
@@ -714,6 +754,7 @@ class BehaviourModel(RequiresFit):
         model.fps_, model.d_, model.time_weight_ = float(meta["fps"]), int(meta["d"]), float(meta["time_weight"])
         model.timing_floor_ = float(meta["timing_floor"])
         model.group_band_ = float(meta["group_band"])
+        model.generated_high_frequencies_ = meta.get("generated_high_frequencies")
         model.residuals_ = None
         if "residuals" in arrays:
             R, lengths = arrays["residuals"], arrays["residual_lengths"]
