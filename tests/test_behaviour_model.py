@@ -361,6 +361,7 @@ def test_determinism_and_save_load(model, tmp_path):
         np.testing.assert_array_equal(lc, ld)
     np.testing.assert_array_equal(loaded.segmentation_.nodes, model.segmentation_.nodes)
     assert loaded.vlmm_.to_text() == model.vlmm_.to_text()
+    assert loaded.high_frequency_checks_ == model.high_frequency_checks_ and 0.0 in model.high_frequency_checks_
     for a, b in zip(loaded.residuals_, model.residuals_, strict=True):
         np.testing.assert_array_equal(a, b)
 

@@ -72,7 +72,8 @@ def test_the_default_keeps_the_high_frequencies_of_noisy_data(known_sample, leve
     every frequency; 0.96-1.03 from 10% on, where they model the band below 5 Hz). At 20% and
     30% the steps are noise (negatively correlated), which sets the band. At 10% and 15% they
     are not (+0.41, +0.13), but groups fitted to every frequency give back 0.64 and 0.59 of the
-    data's power above 5 Hz, and the fit's check of that takes the band: split at 10%, the data's
+    data's power above 5 Hz, and the fit's check of that tries the band, which gives back about
+    1, and keeps it: split at 10%, the data's
     power above 5 Hz is 0.48 in the groups' reconstructions, 0.32 in their misfits and 0.2 in
     twice their covariance, which misfits drawn apart from the pieces lose. The noise added
     once more on top lands above 1.3 (1.6-2.0), so the band tells a doubled noise apart."""
@@ -80,6 +81,10 @@ def test_the_default_keeps_the_high_frequencies_of_noisy_data(known_sample, leve
     Y = known_sample + sd * np.random.default_rng(2).standard_normal(known_sample.shape)
     model = BehaviourModel().fit(Y, FPS)
     assert model.group_band_ == (5.0 if level >= 0.1 else 0.0)
+    checks = model.high_frequency_checks_            # the fit's own: both fits where it tried the band
+    assert set(checks) == ({0.0} if level < 0.1 else {0.0, 5.0} if level < 0.2 else set())
+    if len(checks) == 2:
+        assert checks[0.0] < 0.7 and abs(np.log(checks[5.0])) < abs(np.log(checks[0.0]))
     for seed in (3, 4):
         X = model.sample(6000, rng=seed)[0]
         twice = X + sd * np.random.default_rng(seed).standard_normal(X.shape)

@@ -43,9 +43,9 @@ SMOOTH_FRAMES = 4
 #: slower videos.
 GROUP_BAND = 5.0
 #: Frames generated, and their seed, to check whether groups fitted to every frequency give the
-#: data's high frequencies back (:meth:`BehaviourModel.fit`): on 10000, the check's spread over
-#: seeds is 0.02-0.1 on the book's trajectories.
-CHECK_FRAMES = 10000
+#: data's high frequencies back (:meth:`BehaviourModel.fit`): on 5000, the check's spread over
+#: seeds is 0.03-0.15 on the book's trajectories.
+CHECK_FRAMES = 5000
 CHECK_SEED = 0
 #: The paper's fixed settings, the raw timings of its sub-trajectory vectors, its Gaussian groups, and
 #: generated timings made monotone by their running maximum.
@@ -291,13 +291,14 @@ class BehaviourModel(RequiresFit):
         its residual process, the fit then checks the groups: if :data:`CHECK_FRAMES` frames
         generated from them have less than 0.7 of the data's acceleration power above 5 Hz (the
         jitter claim's lower bound, :data:`~replicate.measures.HIGH_FREQUENCY_BOUNDS`), they are
-        fitted again below 5 Hz. Kept modes can absorb noise that is not strong enough to turn
-        the steps' correlation negative, and drawn pieces do not give it back: on a known
-        model's trajectory plus white noise of 10% and 15% of its spread (step autocorrelation
-        +0.41, +0.13), every frequency gave back 0.64 and 0.59 of the data's power above 5 Hz,
-        the band 0.96-1.03. On the book's AAM trajectories the check reads 0.87-1.29, so they
-        keep every frequency, which serves them better held out (fitted below 5 Hz they lost
-        0.011-0.026 of held-out speed overlap).
+        fitted again below 5 Hz, and that fit is kept if its power is nearer the data's (in
+        ratio). Kept modes can absorb noise that is not strong enough to turn the steps'
+        correlation negative, and drawn pieces do not give it back: on a known model's
+        trajectory plus white noise of 10% and 15% of its spread (step autocorrelation +0.41,
+        +0.13), every frequency gave back 0.64 and 0.59 of the data's power above 5 Hz, the band
+        0.96-1.03. The book's AAM trajectories read 0.9-1.3 and keep every frequency, which
+        serves them better held out (fitted below 5 Hz they lost 0.011-0.026 of held-out speed
+        overlap, and overshot, 1.4-1.6, on the real clips' folds).
     junction : {"smooth", "early", "linear", "condition", "none"}, default "smooth"
         How :meth:`sample`'s pieces meet (see :meth:`sample_pieces`).
 
@@ -323,9 +324,10 @@ class BehaviourModel(RequiresFit):
         The smallest time step of a generated piece used, relative to its mean step.
     group_band_ : float
         The band the groups were fitted to (Hz; 0 for every frequency).
-    generated_high_frequencies_ : float or None
-        The fit's check of groups fitted to every frequency (see ``group_band``): their
-        generated acceleration power above 5 Hz against the data's; None where it did not run.
+    high_frequency_checks_ : dict
+        The fit's checks of its groups (see ``group_band``): ``{band: power}``, the generated
+        acceleration power above 5 Hz against the data's of the groups fitted below ``band`` Hz
+        (0: every frequency); empty where no check ran.
     residuals_ : list of (n_k, d) ndarray, or None
         Per group, its members' misfits (each piece's frames minus its projection on the
         group's kept modes, at its own timings, without its last frame, the next piece's
@@ -450,13 +452,20 @@ class BehaviourModel(RequiresFit):
         epsilon = default_p_min(len(pieces)) if self.epsilon is None else self.epsilon
         band = default_group_band(Y, fps, lengths) if self.group_band is None else float(self.group_band)
         self._fit_groups(Y, fps, lengths, seg, pieces, K, p_min, epsilon, band)
-        self.generated_high_frequencies_ = None
+        self.high_frequency_checks_ = {}
         if self.group_band is None and band == 0 and self.residual_process:
             # the groups may have kept the data's high frequencies in modes whose draws do not
-            # give them back: then fit them below the band, where the misfits carry those
-            self.generated_high_frequencies_ = self._generated_high_frequencies(Y)
-            if self.generated_high_frequencies_ < HIGH_FREQUENCY_BOUNDS[0]:
-                self._fit_groups(Y, fps, lengths, seg, pieces, K, p_min, epsilon, min(GROUP_BAND, fps / 5))
+            # give them back: then try them below the band, where the misfits carry those, and
+            # keep whichever fit gives back the power nearer the data's
+            checks = self.high_frequency_checks_ = {0.0: self._generated_high_frequencies(Y, lengths)}
+            if checks[0.0] < HIGH_FREQUENCY_BOUNDS[0]:
+                every = dict(vars(self))
+                below = min(GROUP_BAND, fps / 5)
+                self._fit_groups(Y, fps, lengths, seg, pieces, K, p_min, epsilon, below)
+                checks[below] = self._generated_high_frequencies(Y, lengths)
+                if abs(np.log(checks[below])) >= abs(np.log(checks[0.0])):
+                    vars(self).update(every)
+                self.high_frequency_checks_ = checks
         return self
 
     def _fit_groups(self, Y, fps, lengths, seg, pieces, K, p_min, epsilon, band):
@@ -489,14 +498,16 @@ class BehaviourModel(RequiresFit):
         self.fps_, self.d_, self.n_groups_ = fps, Y.shape[1], K
         self.residuals_ = self._member_misfits(Y, sub, vectors) if self.residual_process else None
 
-    def _generated_high_frequencies(self, Y: np.ndarray) -> float:
+    def _generated_high_frequencies(self, Y: np.ndarray, lengths: np.ndarray) -> float:
         """The acceleration power above :data:`GROUP_BAND` Hz (at most a fifth of the frame rate)
-        of :data:`CHECK_FRAMES` frames generated with :data:`CHECK_SEED`, against ``Y``'s
-        (:func:`replicate.measures.high_frequency_ratio`)."""
-        from ..measures import high_frequency_ratio
+        of :data:`CHECK_FRAMES` frames generated with :data:`CHECK_SEED`, against that of ``Y``
+        within its sequences (an acceleration across a join is none of the data's)."""
+        from ..measures import acceleration_power
 
+        above = min(GROUP_BAND, self.fps_ / 5)
         X = self.sample(CHECK_FRAMES, rng=CHECK_SEED)[0]
-        return float(high_frequency_ratio(X, Y, self.fps_, min(GROUP_BAND, self.fps_ / 5)))
+        data = acceleration_power(Y, self.fps_, above, starts=np.cumsum(lengths)[:-1])
+        return float(acceleration_power(X, self.fps_, above) / data)
 
     def _member_misfits(self, Y: np.ndarray, sub, vectors: np.ndarray) -> list[np.ndarray]:
         """:attr:`residuals_`: each piece projected on its group's kept modes, turned back into
@@ -723,7 +734,7 @@ class BehaviourModel(RequiresFit):
                           residual_lengths=np.array([len(r) for r in self.residuals_]))
         meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_, "time_weight": self.time_weight_,
                 "timing_floor": self.timing_floor_, "group_band": self.group_band_,
-                "generated_high_frequencies": self.generated_high_frequencies_,
+                "high_frequency_checks": {str(b): r for b, r in self.high_frequency_checks_.items()},
                 "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
                 "vlmm": self.vlmm_.to_dict()}
         return save_model(path, _KIND, arrays, meta)
@@ -754,7 +765,7 @@ class BehaviourModel(RequiresFit):
         model.fps_, model.d_, model.time_weight_ = float(meta["fps"]), int(meta["d"]), float(meta["time_weight"])
         model.timing_floor_ = float(meta["timing_floor"])
         model.group_band_ = float(meta["group_band"])
-        model.generated_high_frequencies_ = meta.get("generated_high_frequencies")
+        model.high_frequency_checks_ = {float(b): r for b, r in meta.get("high_frequency_checks", {}).items()}
         model.residuals_ = None
         if "residuals" in arrays:
             R, lengths = arrays["residuals"], arrays["residual_lengths"]
