@@ -10,7 +10,7 @@ import numpy as np
 from .._checks import RequiresFit, as_trajectory, check_count, check_fitted, check_fps, position_in_sequence, sequence_lengths
 from ..errors import InputError
 from ..io import read_model, save_model
-from ..measures import HIGH_FREQUENCY_BOUNDS, spread
+from ..measures import HIGH_FREQUENCY_BOUNDS, acceleration_power, spread
 from .groups import DENSITIES, GroupModel, split_vector
 from .clustering import GroupingResult, group_subtrajectories
 from .segmentation import Segmentation, segment
@@ -464,8 +464,7 @@ class BehaviourModel(RequiresFit):
                 self._fit_groups(Y, fps, lengths, seg, pieces, K, p_min, epsilon, below)
                 checks[below] = self._generated_high_frequencies(Y, lengths)
                 if abs(np.log(checks[below])) >= abs(np.log(checks[0.0])):
-                    vars(self).update(every)
-                self.high_frequency_checks_ = checks
+                    vars(self).update(every)          # (whose high_frequency_checks_ is checks)
         return self
 
     def _fit_groups(self, Y, fps, lengths, seg, pieces, K, p_min, epsilon, band):
@@ -502,8 +501,6 @@ class BehaviourModel(RequiresFit):
         """The acceleration power above :data:`GROUP_BAND` Hz (at most a fifth of the frame rate)
         of :data:`CHECK_FRAMES` frames generated with :data:`CHECK_SEED`, against that of ``Y``
         within its sequences (an acceleration across a join is none of the data's)."""
-        from ..measures import acceleration_power
-
         above = min(GROUP_BAND, self.fps_ / 5)
         X = self.sample(CHECK_FRAMES, rng=CHECK_SEED)[0]
         data = acceleration_power(Y, self.fps_, above, starts=np.cumsum(lengths)[:-1])
