@@ -3,7 +3,7 @@
 #   make book    venv + synthetic data (cached) + papermill + strict HTML build -> _build/html/
 #   make test    venv + pytest, the fast tier (all but the tests marked slow)
 #   make test-all  venv + pytest, every test (what CI runs)
-#   make bench   venv + every bench/*.py
+#   make bench   venv + every bench/*.py (but the _helpers they share)
 #   make data    render the synthetic videos into data/synth/{no,expressions,dialog,stress}[-take2]
 #   make expected  record tests/expected/table1.json (the table CI checks, in standard errors)
 #   make readme  the README's headline table and docs/headline.png, from the built book's results
@@ -146,7 +146,7 @@ readme: venv
 	@$(PY) docs/headline.py
 
 bench: venv
-	@shopt -s nullglob; scripts=(bench/*.py); \
+	@shopt -s nullglob; scripts=(bench/[!_]*.py); \
 	if [ $${#scripts[@]} -eq 0 ]; then echo "[bench] no bench/*.py scripts"; exit 0; fi; \
 	for f in "$${scripts[@]}"; do \
 		echo "[bench] $$f"; ( $(call timed,$$f,$(PY) $$f) ) || exit 1; \

@@ -8,40 +8,18 @@ per overlap, and of that the share spent binning the generated points (``compare
     OPENBLAS_NUM_THREADS=1 python bench/overlap_speed.py [--videos no dialog stress cap12_edit] [--repeat 3]
 """
 
-import argparse
-import time
-from pathlib import Path
-
 import numpy as np
 
+from _built_runs import arguments, best_of, runs
 from replicate import compare
 from replicate.archives import RUN_TRAJECTORIES, load_trajectory
 
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def best_of(repeat: int, fn) -> float:
-    """The shortest of ``repeat`` timings of ``fn()``, in seconds."""
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
-
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--videos", nargs="+", default=["no", "expressions", "dialog", "stress", "cap12_edit"])
-    ap.add_argument("--repeat", type=int, default=3)
-    args = ap.parse_args()
+    args = arguments(__doc__)
     print("| video | frames × d | pairs | kind | ms per overlap | of which binning |")
     print("|---|---|---|---|---|---|")
-    for video in args.videos:
-        path = ROOT / "_build" / "results" / video / "trajectories.npz"
-        if not path.is_file():
-            print(f"| {video} | not built (make book) | | | | |")
-            continue
+    for video, path in runs(args.videos, 6):
         R = load_trajectory(path, "training")[0]
         with np.load(path) as z:
             names = [n for n in RUN_TRAJECTORIES if n in z.files and n not in ("training", "reference")]
@@ -49,8 +27,8 @@ def main():
         for kind, prepare in (("position", lambda X: X), ("speed", compare.speed)):
             ref, gens = prepare(R), [prepare(G) for G in generated]
             edges = compare._reference(ref, "upper")[2]           # built once, as in a run
-            total = best_of(args.repeat, lambda: [compare._overlap(ref, G, "upper") for G in gens]) / len(gens)
-            binning = best_of(args.repeat, lambda: [compare._codes(G, edges) for G in gens]) / len(gens)
+            total = best_of(args.repeat, lambda: [compare._overlap(ref, G, "upper") for G in gens])[0] / len(gens)
+            binning = best_of(args.repeat, lambda: [compare._codes(G, edges) for G in gens])[0] / len(gens)
             print(f"| {video} | {R.shape[0]} × {R.shape[1]} | {R.shape[1] * (R.shape[1] - 1) // 2} | {kind} | "
                   f"{total * 1e3:.1f} | {binning / total:.0%} |", flush=True)
 
