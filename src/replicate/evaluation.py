@@ -135,16 +135,16 @@ def fit_baselines(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = N
     """The baselines :func:`fit` needs (:func:`replicate.generators.fit_baselines`): fitted to
     ``Y``, and, without a ``reference``, to its first ``train_share``; None for that without one."""
     Y = np.asarray(Y, float)
-    _check_share(train_share)
-    split = None
-    if reference is None:
-        split = generators.fit_baselines(Y[:int(round(train_share * len(Y)))], fps, require_stable_ar2=False)
+    n = _train_frames(len(Y), train_share)
+    split = None if reference is not None else generators.fit_baselines(Y[:n], fps, require_stable_ar2=False)
     return generators.fit_baselines(Y, fps), split
 
 
-def _check_share(train_share: float) -> None:
+def _train_frames(n_frames: int, train_share: float) -> int:
+    """The frames a split trains on: the first ``train_share`` of ``n_frames``, a share in (0, 1)."""
     if not 0 < train_share < 1:
         raise InputError(f"train_share={train_share} must lie strictly between 0 and 1")
+    return int(round(train_share * n_frames))
 
 
 def fit(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, train_share: float = TRAIN_SHARE,
@@ -169,13 +169,13 @@ def fit(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, train
     Fitted
     """
     Y = np.asarray(Y, float)
-    _check_share(train_share)
+    n_split = _train_frames(len(Y), train_share)
     t = time.perf_counter()
     whole, part = baselines or (None, None)
     models = fit_models(Y, fps, baselines=whole, **behaviour_params)
     split, n = None, len(Y)
     if reference is None:
-        n = int(round(train_share * len(Y)))
+        n = n_split
         split = fit_models(Y[:n], fps, require_stable_ar2=False, baselines=part, **behaviour_params)
     return Fitted(models, split, n, time.perf_counter() - t)
 
