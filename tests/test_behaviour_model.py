@@ -179,6 +179,25 @@ def test_the_residual_restores_the_frame_noise(model, plain_model, source):
     assert compare(Y, with_noise)["speed"].mu > compare(Y, smooth)["speed"].mu + 0.05
 
 
+def test_each_members_misfits_go_on_from_the_previous_members():
+    """In a group's misfit series, each member's misfits start where the previous member's
+    would have gone on (the series is a loop), so a stretch drawn across two members does
+    not jump: on a smooth trajectory, whose misfits are smooth, the steps between members
+    are as small as those within them."""
+    t = np.arange(3000) / FPS
+    Y = np.c_[np.sin(2 * t) * (1 + 0.5 * np.sin(0.3 * t)), np.cos(3.1 * t + np.sin(0.7 * t)),
+              np.sin(1.3 * t) * np.cos(0.2 * t)]
+    model = BehaviourModel(n_groups=5).fit(Y, FPS)
+    sizes = np.diff(model.pieces_, axis=1)[:, 0]
+    for k, bank in enumerate(model.residuals_):
+        steps = np.linalg.norm(np.roll(bank, -1, axis=0) - bank, axis=1)    # frame i to i + 1, as a loop
+        last = np.cumsum(sizes[model.labels_ == k]) - 1                     # each member's last frame
+        between = np.zeros(len(bank), bool)
+        between[last] = True
+        # measured: 1.2-1.8 times the steps within members; laid end to end, 5-7 times
+        assert np.sqrt(np.mean(steps[between] ** 2)) < 2 * np.sqrt(np.mean(steps[~between] ** 2)), f"group {k}"
+
+
 def test_each_piece_takes_a_stretch_of_its_groups_misfits(model):
     """The residual added to a generated piece is as many consecutive frames of its group's
     misfit series (taken as a loop) as the piece has, from some start; after the first piece it

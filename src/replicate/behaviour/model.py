@@ -207,6 +207,12 @@ def _half_fade(t: np.ndarray) -> np.ndarray:
     return 2 * u ** 3 - 3 * u ** 2 + 1
 
 
+def _continued(stretch: np.ndarray, follow: np.ndarray) -> np.ndarray:
+    """An ``(m, d)`` stretch of misfits shifted to start at ``follow`` (where the misfits before
+    it would have gone on), the shift fading out over its first half (:func:`_half_fade`)."""
+    return stretch + _half_fade(np.arange(len(stretch)) / len(stretch))[:, None] * (follow - stretch[0])
+
+
 def _junction_correction(junction: str, piece: np.ndarray, gap: np.ndarray, dv: np.ndarray) -> np.ndarray:
     """The ``(n, d)`` correction that makes a ``piece`` of ``n >= 2`` frames start ``gap`` away
     from its first frame (and, for ``"smooth"``, with its first step changed by ``dv``); see
@@ -331,7 +337,8 @@ class BehaviourModel(RequiresFit):
     residuals_ : list of (n_k, d) ndarray, or None
         Per group, its members' misfits (each piece's frames minus its projection on the
         group's kept modes, at its own timings, without its last frame, the next piece's
-        first), concatenated in order; None when ``residual_process`` is False.
+        first), concatenated in order, each continuing the previous (see ``_member_misfits``);
+        None when ``residual_process`` is False.
     fps_ : float
     d_ : int
         Number of parameters per frame.
@@ -508,14 +515,23 @@ class BehaviourModel(RequiresFit):
 
     def _member_misfits(self, Y: np.ndarray, sub, vectors: np.ndarray) -> list[np.ndarray]:
         """:attr:`residuals_`: each piece projected on its group's kept modes, turned back into
-        frames at its own timings, and subtracted from its frames."""
+        frames at its own timings, and subtracted from its frames.
+
+        Laid end to end, one member's misfits would jump to the next's by about twice their
+        variance, a step the data do not have (their pieces jump the other way at the same
+        frame); so each member's misfits start where the previous member's would have gone on,
+        at its dropped last frame (the last member's, for the first: the bank is a loop), the
+        shift fading out over the member's first half (:func:`_continued`). On the 20000-frame
+        dialog, the jumps raised the generated acceleration power above 5 Hz from 1.24 to 1.27
+        times the data's (4 seeds of 20000 frames)."""
         out = []
         for k, g in enumerate(self.groups_):
             idx = np.flatnonzero(self.labels_ == k)
             s, _ = split_vector(g.pca_.inverse_transform(g.pca_.transform(vectors[idx])), self.d_,
                                 self.n_samples, self.time_weight_)
-            out.append(np.concatenate([(Y[a:b + 1] - piece_to_frames(sj, sub.delta[j], self.fps_))[:-1]
-                                       for j, sj, (a, b) in zip(idx, s, self.pieces_[idx])]))
+            misfits = [Y[a:b + 1] - piece_to_frames(sj, sub.delta[j], self.fps_)
+                       for j, sj, (a, b) in zip(idx, s, self.pieces_[idx])]
+            out.append(np.concatenate([_continued(r[:-1], misfits[i - 1][-1]) for i, r in enumerate(misfits)]))
         return out
 
     def _time_weight(self, Y: np.ndarray, delta: np.ndarray) -> float:
@@ -683,7 +699,7 @@ class BehaviourModel(RequiresFit):
             bank, m = self.residuals_[k], len(piece) - 1
             r = bank[(a + np.arange(m)) % n]
             if follow is not None:
-                r = r + _half_fade(np.arange(m) / m)[:, None] * (follow - r[0])
+                r = _continued(r, follow)
             follow = r[-1] + bank[(a + m) % n] - bank[(a + m - 1) % n]
             out.append(r)
         return np.concatenate(out)
