@@ -68,23 +68,25 @@ def known_sample_fixture():
 def test_the_default_keeps_the_high_frequencies_of_noisy_data(known_sample, level):
     """A known model's trajectory plus white measurement noise of ``level`` times each
     parameter's spread. The default generation keeps its acceleration power above 5 Hz within
-    the jitter claim's 0.7-1.3 (measured, seeds 3-4: 0.90-0.95 at 5%, where the groups model
-    every frequency; 0.96-1.03 from 10% on, where they model the band below 5 Hz). At 20% and
+    the jitter claim's 0.7-1.3 (measured, seeds 3-4: 0.96-1.04 at 5%, where the groups model
+    every frequency; 0.92-1.05 from 10% on, where they model the band below 5 Hz). At 20% and
     30% the steps are noise (negatively correlated), which sets the band. At 10% and 15% they
-    are not (+0.41, +0.13), but groups fitted to every frequency give back 0.64 and 0.59 of the
-    data's power above 5 Hz, and the fit's check of that tries the band, which gives back about
-    1, and keeps it: split at 10%, the data's
+    are not (+0.41, +0.13), but groups fitted to every frequency give back 0.73 +- 0.03 and
+    0.65 +- 0.03 of the data's power above 5 Hz (other draws of the 10% case: 0.63-0.71), which
+    does not keep 0.7 by two standard errors; the fit's check then tries the band, which gives
+    back about 1.05, and keeps it: split at 10%, the data's
     power above 5 Hz is 0.48 in the groups' reconstructions, 0.32 in their misfits and 0.2 in
     twice their covariance, which misfits drawn apart from the pieces lose. The noise added
-    once more on top lands above 1.3 (1.6-2.0), so the band tells a doubled noise apart."""
+    once more on top lands above 1.3 (1.8-2.0), so the band tells a doubled noise apart."""
     sd = level * known_sample.std(axis=0)
     Y = known_sample + sd * np.random.default_rng(2).standard_normal(known_sample.shape)
     model = BehaviourModel().fit(Y, FPS)
     assert model.group_band_ == (5.0 if level >= 0.1 else 0.0)
     checks = model.high_frequency_checks_            # the fit's own: both fits where it tried the band
     assert set(checks) == ({0.0} if level < 0.1 else {0.0, 5.0} if level < 0.2 else set())
-    if len(checks) == 2:
-        assert checks[0.0] < 0.7 and abs(np.log(checks[5.0])) < abs(np.log(checks[0.0]))
+    if len(checks) == 2:     # tried: every frequency did not keep 0.7 by two standard errors
+        (power, se), (band, _) = checks[0.0], checks[5.0]
+        assert power - 0.7 <= 2 * se and abs(np.log(band)) < abs(np.log(power))
     for seed in (3, 4):
         X = model.sample(6000, rng=seed)[0]
         twice = X + sd * np.random.default_rng(seed).standard_normal(X.shape)

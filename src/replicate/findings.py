@@ -17,13 +17,11 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .generators import TITLES
-from .measures import HIGH_FREQUENCY_BOUNDS
+from .measures import HIGH_FREQUENCY_BOUNDS, Z_VERDICT
 
 __all__ = ["Estimate", "Finding", "Deviation", "cells", "findings", "verdict", "across_machines", "deviations", "combine",
            "Z_VERDICT", "Z_TOLERANCE", "CLAIMS", "COMPARISONS", "COMPARED", "PAPER_CLAIMS", "PAPER_CLAIMS_DIALOG", "STRICT", "BOUNDS", "COMPARABLE"]
 
-#: A margin within this many standard errors of zero is inconclusive (a two-sided 5% level).
-Z_VERDICT = 2.0
 #: A recorded cell and a new one may part by this many standard errors of their difference
 #: (:func:`deviations`): for a Gaussian difference, |z| > 4 has probability 6.3e-5, so over the
 #: ~200 cells of the three videos' table the chance that any fails by chance alone is about 1%,

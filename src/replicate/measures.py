@@ -13,8 +13,10 @@ import numpy as np
 #: The acceleration power above 5 Hz generated behaviour should have, against its data's
 #: (:func:`high_frequency_ratio`): the jitter claim's bounds.
 HIGH_FREQUENCY_BOUNDS = (0.7, 1.3)
+#: A margin within this many standard errors of zero is inconclusive (a two-sided 5% level).
+Z_VERDICT = 2.0
 
-__all__ = ["HIGH_FREQUENCY_BOUNDS", "junction_jumps", "high_frequency_ratio", "acceleration_power", "swing_rate", "memorisation", "dispersion",
+__all__ = ["HIGH_FREQUENCY_BOUNDS", "Z_VERDICT", "junction_jumps", "high_frequency_ratio", "acceleration_power", "swing_rate", "memorisation", "dispersion",
            "piece_weighted_spread", "group_spread_shares", "spread", "dispersion_se"]
 
 

@@ -10,7 +10,7 @@ import numpy as np
 from .._checks import RequiresFit, as_trajectory, check_count, check_fitted, check_fps, position_in_sequence, sequence_lengths
 from ..errors import InputError
 from ..io import read_model, save_model
-from ..measures import HIGH_FREQUENCY_BOUNDS, acceleration_power, spread
+from ..measures import HIGH_FREQUENCY_BOUNDS, Z_VERDICT, acceleration_power, spread
 from .groups import DENSITIES, GroupModel, split_vector
 from .clustering import GroupingResult, group_subtrajectories
 from .segmentation import Segmentation, segment
@@ -44,9 +44,12 @@ SMOOTH_FRAMES = 4
 GROUP_BAND = 5.0
 #: Frames generated, and their seed, to check whether groups fitted to every frequency give the
 #: data's high frequencies back (:meth:`BehaviourModel.fit`): on 5000, the check's spread over
-#: seeds is 0.03-0.15 on the book's trajectories.
+#: seeds is 0.01-0.12 on the book's trajectories and the noisy known model. Its standard error
+#: is taken from :data:`CHECK_BLOCKS` equal blocks of the frames (0.02-0.12 there, of the same
+#: order as the spread over seeds).
 CHECK_FRAMES = 5000
 CHECK_SEED = 0
+CHECK_BLOCKS = 5
 #: The paper's fixed settings, the raw timings of its sub-trajectory vectors, its Gaussian groups, and
 #: generated timings made monotone by their running maximum.
 PAPER = {"n_groups": 12, "p_min": 0.01, "epsilon": 0.01, "time_weight": 1.0, "group_density": "gaussian",
@@ -295,10 +298,11 @@ class BehaviourModel(RequiresFit):
         the data, :func:`default_group_band` (5 Hz where the frame steps are negatively
         correlated, as measurement noise makes them, else 0); where that is 0 and the model has
         its residual process, the fit then checks the groups: if :data:`CHECK_FRAMES` frames
-        generated from them have less than 0.7 of the data's acceleration power above 5 Hz (the
-        jitter claim's lower bound, :data:`~replicate.measures.HIGH_FREQUENCY_BOUNDS`), they are
-        fitted again below 5 Hz, and that fit is kept if its power is nearer the data's (in
-        ratio). Kept modes can absorb noise that is not strong enough to turn the steps'
+        generated from them do not keep 0.7 of the data's acceleration power above 5 Hz (the
+        jitter claim's lower bound, :data:`~replicate.measures.HIGH_FREQUENCY_BOUNDS`) by more
+        than two standard errors (:data:`~replicate.measures.Z_VERDICT`: the claim's verdict,
+        so that one draw's luck does not decide), they are fitted again below 5 Hz, and that
+        fit is kept if its power is nearer the data's (in ratio). Kept modes can absorb noise that is not strong enough to turn the steps'
         correlation negative, and drawn pieces do not give it back: on a known model's
         trajectory plus white noise of 10% and 15% of its spread (step autocorrelation +0.41,
         +0.13), every frequency gave back 0.64 and 0.59 of the data's power above 5 Hz, the band
@@ -331,9 +335,9 @@ class BehaviourModel(RequiresFit):
     group_band_ : float
         The band the groups were fitted to (Hz; 0 for every frequency).
     high_frequency_checks_ : dict
-        The fit's checks of its groups (see ``group_band``): ``{band: power}``, the generated
+        The fit's checks of its groups (see ``group_band``): ``{band: (power, se)}``, the generated
         acceleration power above 5 Hz against the data's of the groups fitted below ``band`` Hz
-        (0: every frequency); empty where no check ran.
+        (0: every frequency), and its standard error; empty where no check ran.
     residuals_ : list of (n_k, d) ndarray, or None
         Per group, its members' misfits (each piece's frames minus its projection on the
         group's kept modes, at its own timings, without its last frame, the next piece's
@@ -464,13 +468,17 @@ class BehaviourModel(RequiresFit):
             # the groups may have kept the data's high frequencies in modes whose draws do not
             # give them back: then try them below the band, where the misfits carry those, and
             # keep whichever fit gives back the power nearer the data's
+            # keep whichever fit gives back the power nearer the data's. One draw's power has
+            # seed noise: the band is tried unless every frequency keeps the lower bound by more
+            # than Z_VERDICT standard errors (a verdict of "holds" on it)
             checks = self.high_frequency_checks_ = {0.0: self._generated_high_frequencies(Y, lengths)}
-            if checks[0.0] < HIGH_FREQUENCY_BOUNDS[0]:
+            power, se = checks[0.0]
+            if power - HIGH_FREQUENCY_BOUNDS[0] <= Z_VERDICT * se:
                 every = dict(vars(self))
                 below = min(GROUP_BAND, fps / 5)
                 self._fit_groups(Y, fps, lengths, seg, pieces, K, p_min, epsilon, below)
                 checks[below] = self._generated_high_frequencies(Y, lengths)
-                if abs(np.log(checks[below])) >= abs(np.log(checks[0.0])):
+                if abs(np.log(checks[below][0])) >= abs(np.log(power)):
                     vars(self).update(every)          # (whose high_frequency_checks_ is checks)
         return self
 
@@ -504,14 +512,16 @@ class BehaviourModel(RequiresFit):
         self.fps_, self.d_, self.n_groups_ = fps, Y.shape[1], K
         self.residuals_ = self._member_misfits(Y, sub, vectors) if self.residual_process else None
 
-    def _generated_high_frequencies(self, Y: np.ndarray, lengths: np.ndarray) -> float:
+    def _generated_high_frequencies(self, Y: np.ndarray, lengths: np.ndarray) -> tuple[float, float]:
         """The acceleration power above :data:`GROUP_BAND` Hz (at most a fifth of the frame rate)
         of :data:`CHECK_FRAMES` frames generated with :data:`CHECK_SEED`, against that of ``Y``
-        within its sequences (an acceleration across a join is none of the data's)."""
+        within its sequences (an acceleration across a join is none of the data's), and its
+        standard error over :data:`CHECK_BLOCKS` blocks of those frames."""
         above = min(GROUP_BAND, self.fps_ / 5)
         X = self.sample(CHECK_FRAMES, rng=CHECK_SEED)[0]
         data = acceleration_power(Y, self.fps_, above, starts=np.cumsum(lengths)[:-1])
-        return float(acceleration_power(X, self.fps_, above) / data)
+        blocks = [acceleration_power(x, self.fps_, above) / data for x in np.array_split(X, CHECK_BLOCKS)]
+        return float(acceleration_power(X, self.fps_, above) / data), float(np.std(blocks, ddof=1) / np.sqrt(CHECK_BLOCKS))
 
     def _member_misfits(self, Y: np.ndarray, sub, vectors: np.ndarray) -> list[np.ndarray]:
         """:attr:`residuals_`: each piece projected on its group's kept modes, turned back into
@@ -747,7 +757,7 @@ class BehaviourModel(RequiresFit):
                           residual_lengths=np.array([len(r) for r in self.residuals_]))
         meta = {"params": _plain(self.get_params()), "fps": self.fps_, "d": self.d_, "time_weight": self.time_weight_,
                 "timing_floor": self.timing_floor_, "group_band": self.group_band_,
-                "high_frequency_checks": {str(b): r for b, r in self.high_frequency_checks_.items()},
+                "high_frequency_checks": {str(b): list(r) for b, r in self.high_frequency_checks_.items()},
                 "segmentation": _plain({k: v for k, v in seg.items() if not isinstance(v, np.ndarray)}),
                 "vlmm": self.vlmm_.to_dict()}
         return save_model(path, _KIND, arrays, meta)
@@ -778,7 +788,11 @@ class BehaviourModel(RequiresFit):
         model.fps_, model.d_, model.time_weight_ = float(meta["fps"]), int(meta["d"]), float(meta["time_weight"])
         model.timing_floor_ = float(meta["timing_floor"])
         model.group_band_ = float(meta["group_band"])
-        model.high_frequency_checks_ = {float(b): r for b, r in meta.get("high_frequency_checks", {}).items()}
+        checks = meta.get("high_frequency_checks", {})
+        if not all(isinstance(r, list) and len(r) == 2 for r in checks.values()):
+            raise InputError("high_frequency_checks are not (power, standard error) pairs: the archive was written "
+                             "by another version; fit the model again")
+        model.high_frequency_checks_ = {float(b): (float(r[0]), float(r[1])) for b, r in checks.items()}
         model.residuals_ = None
         if "residuals" in arrays:
             R, lengths = arrays["residuals"], arrays["residual_lengths"]
