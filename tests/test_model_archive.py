@@ -90,6 +90,8 @@ DAMAGES = {
     "string VLMM depth": (_meta("vlmm", "max_depth", value=lambda x: "4"), "vlmm.max_depth is '4'"),
     "VLMM of 2 of the labels": (_meta("vlmm", "n_labels", value=lambda x: 2), "vlmm.n_labels is 2: the model has 4"),
     "unknown junction": (_meta("params", "junction", value=lambda x: "wobbly"), "params.junction is 'wobbly'"),
+    "band checks of an earlier version": (lambda arrays, meta: meta.update(high_frequency_checks={"0.0": 0.9}),
+                                          "high_frequency_checks are not (power, standard error) pairs"),
     "a setting of another version": (lambda arrays, meta: meta["params"].update(residual_level="fitted"),
                                      "params has settings this version does not know (residual_level)"),
     "fps 0": (_meta("fps", value=lambda x: 0.0), "fps is 0.0"),
