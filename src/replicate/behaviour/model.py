@@ -306,9 +306,10 @@ class BehaviourModel(RequiresFit):
         correlation negative, and drawn pieces do not give it back: on a known model's
         trajectory plus white noise of 10% and 15% of its spread (step autocorrelation +0.41,
         +0.13), every frequency gave back 0.64 and 0.59 of the data's power above 5 Hz, the band
-        0.96-1.03. The book's AAM trajectories read 0.9-1.3 and keep every frequency, which
-        serves them better held out (fitted below 5 Hz they lost 0.011-0.026 of held-out speed
-        overlap, and overshot, 1.4-1.6, on the real clips' folds).
+        0.96-1.05. The book's AAM trajectories read 0.87-1.27 (standard errors 0.05-0.13) and
+        keep every frequency, which serves them better held out (fitted below 5 Hz they lost
+        0.011-0.026 of held-out speed overlap, and overshot, 1.4-1.6, on the real clips' folds);
+        R1's 60% split reads 0.74 +- 0.05, within two standard errors of 0.7, and takes the band.
     junction : {"smooth", "early", "linear", "condition", "none"}, default "smooth"
         How :meth:`sample`'s pieces meet (see :meth:`sample_pieces`).
 
