@@ -5,7 +5,8 @@ The known model is the paper's Gaussian groups fitted to an action grammar (``kn
 ``tests/test_behaviour_model.py``); its 6000-frame sample gets noise of each ``--levels`` times each
 parameter's spread. Printed per level and band: the steps' lag-1 autocorrelation (the default
 fits the groups to the band below 5 Hz where it is negative, or where groups fitted to every
-frequency give back less than 0.7 of the data's power above 5 Hz), the acceleration power above 5 Hz
+frequency do not keep 0.7 of the data's power above 5 Hz by two standard errors, and that is nearer
+the data's), the acceleration power above 5 Hz
 of the generated trajectories against the data's (target 0.7-1.3), and the speed overlap with the
 data, over ``--seeds``.
 
