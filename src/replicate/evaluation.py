@@ -306,7 +306,10 @@ def evaluate(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, 
           pieces), ``p_unvisited`` (per group, the VLMM's probability that a label sequence as
           long as that trajectory's never draws it, by :func:`miss_probabilities`) and
           ``unexpected_unvisited`` (unvisited groups whose ``p_unvisited`` is under
-          :data:`RARE`: missed although the VLMM says they should appear);
+          :data:`RARE`: missed although the VLMM says they should appear), and ``bands``,
+          ``{"training" | "split": {"band": Hz, "checks": [[band, power, se], ...]}}``, the
+          frequencies each fit's groups model (0: every one) and the fit's checks of them
+          (``BehaviourModel.group_band_``, ``high_frequency_checks_``);
         - ``dispersion_se``: per generator, the jackknife standard error over seeds of its
           ``dispersion`` (:func:`replicate.measures.dispersion_se`);
         - ``per_seed``: every seed's value of the seeded ``claims`` and ``memorisation`` measures
@@ -416,7 +419,10 @@ def assemble(fitted: Fitted, Y: np.ndarray, fps: float, records: list[dict], *,
         "groups": {"sizes": sizes.tolist(), "densities": [g.density for g in bm.groups_], "visited": len(visited),
                    "unvisited_share": float(sizes[unvisited].sum() / sizes.sum()),
                    "p_unvisited": p_miss.tolist(),
-                   "unexpected_unvisited": [int(k) for k in unvisited if p_miss[k] < RARE]},
+                   "unexpected_unvisited": [int(k) for k in unvisited if p_miss[k] < RARE],
+                   "bands": {side: {"band": models["ours"].group_band_,
+                                    "checks": [[b, *c] for b, c in models["ours"].high_frequency_checks_.items()]}
+                             for side, models in fits.items()}},
         "segmentation": {"modes": len(seg.modes), "nodes": len(seg.nodes), "pieces": len(bm.pieces_)},
     }
     results["findings"] = {k: f.to_dict() for k, f in findings.findings(results).items()}
