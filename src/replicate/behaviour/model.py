@@ -302,10 +302,11 @@ class BehaviourModel(RequiresFit):
         jitter claim's lower bound, :data:`~replicate.measures.HIGH_FREQUENCY_BOUNDS`) by more
         than two standard errors (:data:`~replicate.measures.Z_VERDICT`: the claim's verdict,
         so that one draw's luck does not decide), they are fitted again below 5 Hz, and that
-        fit is kept if its power is nearer the data's (in ratio). Kept modes can absorb noise that is not strong enough to turn the steps'
-        correlation negative, and drawn pieces do not give it back: on a known model's
-        trajectory plus white noise of 10% and 15% of its spread (step autocorrelation +0.41,
-        +0.13), every frequency gave back 0.64 and 0.59 of the data's power above 5 Hz, the band
+        fit is kept if its power is nearer the data's (in ratio). Kept modes can absorb noise
+        that is not strong enough to turn the steps' correlation negative, and drawn pieces do
+        not give it back: on a known model's trajectory plus white noise of 10% and 15% of its
+        spread (step autocorrelation +0.41, +0.13), every frequency gave back 0.73 +- 0.03
+        (other draws: 0.63-0.71) and 0.65 +- 0.03 of the data's power above 5 Hz, the band
         0.96-1.05. The book's AAM trajectories read 0.87-1.27 (standard errors 0.05-0.13) and
         keep every frequency, which serves them better held out (fitted below 5 Hz they lost
         0.011-0.026 of held-out speed overlap, and overshot, 1.4-1.6, on the real clips' folds);
@@ -468,7 +469,6 @@ class BehaviourModel(RequiresFit):
         if self.group_band is None and band == 0 and self.residual_process:
             # the groups may have kept the data's high frequencies in modes whose draws do not
             # give them back: then try them below the band, where the misfits carry those, and
-            # keep whichever fit gives back the power nearer the data's
             # keep whichever fit gives back the power nearer the data's. One draw's power has
             # seed noise: the band is tried unless every frequency keeps the lower bound by more
             # than Z_VERDICT standard errors (a verdict of "holds" on it)
@@ -521,8 +521,9 @@ class BehaviourModel(RequiresFit):
         above = min(GROUP_BAND, self.fps_ / 5)
         X = self.sample(CHECK_FRAMES, rng=CHECK_SEED)[0]
         data = acceleration_power(Y, self.fps_, above, starts=np.cumsum(lengths)[:-1])
+        power = acceleration_power(X, self.fps_, above) / data
         blocks = [acceleration_power(x, self.fps_, above) / data for x in np.array_split(X, CHECK_BLOCKS)]
-        return float(acceleration_power(X, self.fps_, above) / data), float(np.std(blocks, ddof=1) / np.sqrt(CHECK_BLOCKS))
+        return float(power), float(np.std(blocks, ddof=1) / np.sqrt(CHECK_BLOCKS))
 
     def _member_misfits(self, Y: np.ndarray, sub, vectors: np.ndarray) -> list[np.ndarray]:
         """:attr:`residuals_`: each piece projected on its group's kept modes, turned back into
