@@ -169,13 +169,13 @@ def fit(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, train
     Fitted
     """
     Y = np.asarray(Y, float)
-    n_split = _train_frames(len(Y), train_share)
+    n_split = _train_frames(len(Y), train_share)       # a bad share is refused even where a reference leaves it unused
+    n = len(Y) if reference is not None else n_split
     t = time.perf_counter()
     whole, part = baselines or (None, None)
     models = fit_models(Y, fps, baselines=whole, **behaviour_params)
-    split, n = None, len(Y)
+    split = None
     if reference is None:
-        n = n_split
         split = fit_models(Y[:n], fps, require_stable_ar2=False, baselines=part, **behaviour_params)
     return Fitted(models, split, n, time.perf_counter() - t)
 

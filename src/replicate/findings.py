@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .generators import TITLES
-from .measures import HIGH_FREQUENCY_BOUNDS, Z_VERDICT
+from .measures import HIGH_FREQUENCY_BOUNDS, Z_VERDICT, verdict
 
 __all__ = ["Estimate", "Finding", "Deviation", "cells", "findings", "verdict", "across_machines", "deviations", "combine",
            "Z_VERDICT", "Z_TOLERANCE", "CLAIMS", "COMPARISONS", "COMPARED", "PAPER_CLAIMS", "PAPER_CLAIMS_DIALOG", "STRICT", "BOUNDS", "COMPARABLE"]
@@ -106,19 +106,6 @@ class Finding:
 
     def __str__(self) -> str:
         return f"{self.verdict} ({self.margin:+.3f} ± {self.se:.3f}{', ' + self.detail if self.detail else ''})"
-
-
-def verdict(margin: float, se: float, z: float = Z_VERDICT, strict: bool = True) -> str:
-    """``"holds"`` where ``margin > z·se``, ``"fails"`` where ``margin < -z·se``, else ``"inconclusive"``.
-
-    A margin of exactly zero without error is inconclusive for a ``strict`` claim (one value
-    ahead of another) and holds for one that admits equality (within a bound, at most).
-    """
-    if margin > z * se or (not strict and margin == 0 and se == 0):
-        return "holds"
-    if margin < -z * se:
-        return "fails"
-    return "inconclusive"
 
 
 def across_machines(finding: Finding, spread: float, z: float = Z_VERDICT) -> str:

@@ -16,7 +16,7 @@ HIGH_FREQUENCY_BOUNDS = (0.7, 1.3)
 #: A margin within this many standard errors of zero is inconclusive (a two-sided 5% level).
 Z_VERDICT = 2.0
 
-__all__ = ["HIGH_FREQUENCY_BOUNDS", "Z_VERDICT", "junction_jumps", "high_frequency_ratio", "acceleration_power", "swing_rate", "memorisation", "dispersion",
+__all__ = ["HIGH_FREQUENCY_BOUNDS", "Z_VERDICT", "verdict", "junction_jumps", "high_frequency_ratio", "acceleration_power", "swing_rate", "memorisation", "dispersion",
            "piece_weighted_spread", "group_spread_shares", "spread", "dispersion_se"]
 
 
@@ -24,6 +24,19 @@ def spread(Y: np.ndarray) -> float:
     """RMS distance of the frames of ``Y`` to their mean: the trajectory's scale, in its units."""
     Y = np.asarray(Y, float)
     return float(np.sqrt(((Y - Y.mean(axis=0)) ** 2).sum(axis=1).mean()))
+
+
+def verdict(margin: float, se: float, z: float = Z_VERDICT, strict: bool = True) -> str:
+    """``"holds"`` where ``margin > z·se``, ``"fails"`` where ``margin < -z·se``, else ``"inconclusive"``.
+
+    A margin of exactly zero without error is inconclusive for a ``strict`` claim (one value
+    ahead of another) and holds for one that admits equality (within a bound, at most).
+    """
+    if margin > z * se or (not strict and margin == 0 and se == 0):
+        return "holds"
+    if margin < -z * se:
+        return "fails"
+    return "inconclusive"
 
 
 def junction_jumps(Y: np.ndarray, starts: np.ndarray) -> dict:

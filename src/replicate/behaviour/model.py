@@ -10,7 +10,7 @@ import numpy as np
 from .._checks import RequiresFit, as_trajectory, check_count, check_fitted, check_fps, position_in_sequence, sequence_lengths
 from ..errors import InputError
 from ..io import read_model, save_model
-from ..measures import HIGH_FREQUENCY_BOUNDS, Z_VERDICT, acceleration_power, spread
+from ..measures import HIGH_FREQUENCY_BOUNDS, acceleration_power, spread, verdict
 from .groups import DENSITIES, GroupModel, split_vector
 from .clustering import GroupingResult, group_subtrajectories
 from .segmentation import Segmentation, segment
@@ -300,7 +300,7 @@ class BehaviourModel(RequiresFit):
         its residual process, the fit then checks the groups: if :data:`CHECK_FRAMES` frames
         generated from them do not keep 0.7 of the data's acceleration power above 5 Hz (the
         jitter claim's lower bound, :data:`~replicate.measures.HIGH_FREQUENCY_BOUNDS`) by more
-        than two standard errors (:data:`~replicate.measures.Z_VERDICT`: the claim's verdict,
+        than two standard errors (:func:`~replicate.measures.verdict`: the claim's verdict,
         so that one draw's luck does not decide), they are fitted again below 5 Hz, and that
         fit is kept if its power is nearer the data's (in ratio). Kept modes can absorb noise
         that is not strong enough to turn the steps' correlation negative, and drawn pieces do
@@ -470,11 +470,11 @@ class BehaviourModel(RequiresFit):
             # the groups may have kept the data's high frequencies in modes whose draws do not
             # give them back: then try them below the band, where the misfits carry those, and
             # keep whichever fit gives back the power nearer the data's. One draw's power has
-            # seed noise: the band is tried unless every frequency keeps the lower bound by more
-            # than Z_VERDICT standard errors (a verdict of "holds" on it)
+            # seed noise: the band is tried unless every frequency keeps the lower bound by the
+            # claim's own verdict
             checks = self.high_frequency_checks_ = {0.0: self._generated_high_frequencies(Y, lengths)}
             power, se = checks[0.0]
-            if power - HIGH_FREQUENCY_BOUNDS[0] <= Z_VERDICT * se:
+            if verdict(power - HIGH_FREQUENCY_BOUNDS[0], se) != "holds":
                 every = dict(vars(self))
                 below = min(GROUP_BAND, fps / 5)
                 self._fit_groups(Y, fps, lengths, seg, pieces, K, p_min, epsilon, below)
