@@ -85,6 +85,58 @@ def test_lengths_exclude_transitions_across_joins():
     np.testing.assert_allclose(fit_ar2(Y, lengths=[700]).A1, joined.A1)
 
 
+def drift(seed: int) -> np.ndarray:
+    """300 frames of white noise integrated twice in 3 dimensions: a drifting velocity, as a slow
+    head movement over a short clip, where least squares puts a root outside the unit circle."""
+    return np.cumsum(np.cumsum(np.random.default_rng(seed).standard_normal((300, 3)), axis=0), axis=0)
+
+
+def test_yule_walker_recovers_the_true_process_and_agrees_with_least_squares():
+    Y = long_run()
+    yw, ml = fit_ar2(Y, method="yule-walker"), fit_ar2(Y)
+    _, Z = lagged(Y, [N])
+    se = np.sqrt(np.outer(np.diag(B0 @ B0.T), np.diag(np.linalg.inv(Z.T @ Z))))
+    coef = np.hstack([yw.A2, yw.A1])
+    assert (np.abs(coef - np.hstack([A2, A1])) < 5 * se).all()
+    # the two estimators differ by O(1/N), far below their standard errors
+    assert (np.abs(coef - np.hstack([ml.A2, ml.A1])) < 0.2 * se).all()
+    np.testing.assert_allclose(yw.residual_cov, ml.residual_cov, rtol=0.01)
+    assert yw.n_transitions == N - 2
+
+
+def test_yule_walker_agrees_with_statsmodels_on_a_scalar_series():
+    from statsmodels.regression.linear_model import yule_walker
+
+    x = drift(0)[:, 0]
+    rho, sigma = yule_walker(x, order=2, method="mle", result_object=False)
+    fit = fit_ar2(x[:, None], method="yule-walker")
+    np.testing.assert_allclose([fit.A1[0, 0], fit.A2[0, 0]], rho, rtol=1e-10)
+    np.testing.assert_allclose(fit.residual_cov[0, 0], sigma ** 2, rtol=1e-10)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_yule_walker_is_stable_where_least_squares_is_not(seed):
+    Y = drift(seed)
+    assert not fit_ar2(Y).is_stable()
+    fit = fit_ar2(Y, method="yule-walker")
+    assert 0.95 < fit.spectral_radius() < 1
+    assert np.isfinite(fit.simulate(5000, rng=0)).all() and np.isfinite(fit.stationary_covariance()).all()
+
+
+def test_yule_walker_lags_stay_within_their_sequences():
+    rng = np.random.default_rng(3)
+    proc = true_process()
+    first, second = proc.simulate(400, rng=rng), proc.simulate(300, rng=rng) + 5.0   # a jump at the join
+    Y = np.vstack([first, second])
+    fit = fit_ar2(Y, lengths=[400, 300], method="yule-walker")
+    x = Y - Y.mean(axis=0)
+    parts = np.split(x, [400])
+    G = [sum(p[h:].T @ p[:len(p) - h] for p in parts) / 700 for h in range(3)]
+    coef = np.linalg.solve(np.block([[G[0], G[1]], [G[1].T, G[0]]]), np.hstack([G[1], G[2]]).T).T
+    np.testing.assert_allclose(np.hstack([fit.A1, fit.A2]), coef, atol=1e-12)
+    assert np.abs(fit_ar2(Y, method="yule-walker").A1 - fit.A1).max() > 1e-3      # the join does matter
+
+
 def test_simulation_matches_the_stationary_moments():
     proc = true_process()
     Y = long_run()
@@ -171,9 +223,12 @@ def test_fewest_frames():
     (np.random.default_rng(0).standard_normal((20, 2)), [18, 2], "shorter than 3"),
     (np.random.default_rng(0).standard_normal((20, 2)), [10.0, 10.0], "integers"),
 ])
-def test_fit_bad_input(Y, lengths, match):
+@pytest.mark.parametrize("method", ["ml", "yule-walker"])
+def test_fit_bad_input(Y, lengths, match, method):
     with pytest.raises(ValueError, match=match):
-        fit_ar2(Y, lengths=lengths)
+        fit_ar2(Y, lengths=lengths, method=method)
+    with pytest.raises(ValueError, match="method='ols' must be one of"):
+        fit_ar2(np.random.default_rng(0).standard_normal((20, 2)), method="ols")
 
 
 def test_process_bad_input():

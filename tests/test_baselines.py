@@ -29,6 +29,22 @@ def test_ar2_runs_the_fitted_process_from_the_first_two_frames():
     np.testing.assert_array_equal(from_mean[:2], np.tile(Y.mean(axis=0), (2, 1)))
 
 
+def test_ar2_falls_back_to_yule_walker_only_where_the_ml_fit_is_unstable(tmp_path):
+    ar = AR2().fit(trajectory(), FPS)
+    assert ar.estimator_ == "ml" and ar.settings()["estimator"] == "ml"
+    # a drifting velocity over a short clip: least squares puts a root just outside the unit circle
+    drift = np.cumsum(np.cumsum(np.random.default_rng(0).standard_normal((300, 3)), axis=0), axis=0)
+    ar = AR2().fit(drift, FPS)
+    assert ar.estimator_ == "yule-walker" and ar.is_stable()
+    assert ar.ml_spectral_radius_ == fit_ar2(drift).spectral_radius() > 1
+    np.testing.assert_array_equal(ar.process_.A1, fit_ar2(drift, method="yule-walker").A1)
+    assert ar.settings() == {"spectral_radius": ar.process_.spectral_radius(), "estimator": "yule-walker",
+                             "ml_spectral_radius": ar.ml_spectral_radius_}
+    assert f"yule-walker (ml: {ar.ml_spectral_radius_:.3f})" in repr(ar)
+    again = AR2.load(ar.save(tmp_path / "ar2"))
+    assert again.settings() == ar.settings()
+
+
 def test_iid_draws_independent_frames_of_the_data_moments():
     Y = trajectory()
     iid = GaussianIID().fit(Y, FPS)

@@ -17,6 +17,21 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parent.parent
 REAL = ROOT.parent / "shared" / "data" / "real"
 SIZES = {"no": 317, "expressions": 400, "dialog": 600, "stress": 800}
+#: The real clips' first frames the build runs on (they have 1337 and 765): the build's every stage
+#: and page, at a fraction of the cost (dlib's marks on every frame alone took 140 s of CPU here).
+REAL_FRAMES = 400
+
+
+def trimmed_real_clips(folder: Path) -> Path:
+    """The first :data:`REAL_FRAMES` frames of each real clip in ``../shared``, re-encoded into
+    ``folder`` under the clip's own name (the build's ``--real-dir``)."""
+    from replicate.video import VideoReader, write_video
+
+    folder.mkdir()
+    for clip in REAL.glob("*.mp4"):
+        reader = VideoReader(clip)
+        write_video(folder / clip.name, reader.read(range(min(REAL_FRAMES, len(reader)))), reader.fps)
+    return folder
 
 
 @needs_chromium          # it reads the browser check's report of the method page's equations
@@ -25,7 +40,8 @@ def test_book_builds_strictly(tmp_path):
     for scenario, n in SIZES.items():
         render_sequence(scenario, data / scenario, seed=1, n_frames=n, progress=False)
         render_sequence(scenario, data / f"{scenario}-take2", seed=2, n_frames=n, progress=False)
-    r = subprocess.run([sys.executable, str(ROOT / "book" / "build.py"), "--data-dir", str(data),
+    real = ["--real-dir", str(trimmed_real_clips(tmp_path / "real"))] if REAL.is_dir() else []
+    r = subprocess.run([sys.executable, str(ROOT / "book" / "build.py"), "--data-dir", str(data), *real,
                         "--output-root", str(tmp_path), "-p", "render_seconds", "4", "-p", "basin_frames", "6"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
@@ -41,6 +57,7 @@ def test_book_builds_strictly(tmp_path):
     assert "V3: dialog" in (html / "video_dialog.html").read_text()
     assert "S: stress" in (html / "video_stress.html").read_text()
     assert "frame/s]" not in (html / "video_no.html").read_text()          # no progress bars on the page
-    # the real clips run through the same page, annotated by dlib, where ../shared has them
+    # the real clips (their first REAL_FRAMES frames) run through the same page, annotated by
+    # dlib, where ../shared has them
     real = (html / "video_cap13_edit2.html").read_text()
     assert ("R2: cap13_edit2" in real and "Held out" in real) if REAL.is_dir() else "was not found" in real

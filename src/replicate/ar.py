@@ -1,8 +1,8 @@
 """The baseline: Campbell et al.'s second-order autoregressive process (paper section 4).
 
 :class:`AR2Process` is the process (its coefficients, simulation, stability, stationary moments);
-:func:`fit_ar2` is its maximum-likelihood estimator. The split follows statsmodels' ``VARProcess``
-and ``VAR``.
+:func:`fit_ar2` is its estimator: maximum likelihood (the paper's), or Yule-Walker, whose fit is
+stable on any data. The split follows statsmodels' ``VARProcess`` and ``VAR``.
 """
 
 from __future__ import annotations
@@ -181,16 +181,28 @@ class AR2Process:
         return f"AR2Process(d={self.dim}, spectral_radius={self.spectral_radius():.4f})"
 
 
-def fit_ar2(Y, lengths=None) -> AR2Process:
-    """Maximum-likelihood fit of a second-order autoregressive process (paper equation 3).
+#: The estimators of :func:`fit_ar2`.
+METHODS = ("ml", "yule-walker")
 
-    The data are centred on their sample mean ``x = y - mean``. With the lag moment sums
-    ``R_ij = sum_k x_{k-i} x_{k-j}^T`` over every frame ``k`` that has two predecessors in its own
-    sequence, ``[A2 A1]`` solves the normal equations
-    ``[A2 A1] [[R22, R21], [R12, R11]] = [R02 R01]``; ``C`` is the residual covariance (the sum of
-    squared one-step residuals divided by the number of transitions, the maximum-likelihood
-    estimate) and ``B0 = C^{1/2}``, its symmetric square root. This is ordinary least squares of
-    ``x_k`` on ``[x_{k-2}, x_{k-1}]``, as in statsmodels' ``VAR(x).fit(2, trend="n")``.
+
+def fit_ar2(Y, lengths=None, method: str = "ml") -> AR2Process:
+    """Fit a second-order autoregressive process (paper equation 3) by maximum likelihood or Yule-Walker.
+
+    The data are centred on their sample mean ``x = y - mean``.
+
+    - ``"ml"`` (the paper's): with the lag moment sums ``R_ij = sum_k x_{k-i} x_{k-j}^T`` over every
+      frame ``k`` that has two predecessors in its own sequence, ``[A2 A1]`` solves the normal
+      equations ``[A2 A1] [[R22, R21], [R12, R11]] = [R02 R01]``; ``C`` is the residual covariance
+      (the sum of squared one-step residuals divided by the number of transitions, the
+      maximum-likelihood estimate). This is ordinary least squares of ``x_k`` on
+      ``[x_{k-2}, x_{k-1}]``, as in statsmodels' ``VAR(x).fit(2, trend="n")``.
+    - ``"yule-walker"``: the same equations with the biased autocovariances
+      ``G_h = sum x_{t+h} x_t^T / n_frames`` (summed within each sequence) in place of the moment
+      sums, ``[A1 A2] [[G0, G1], [G1^T, G0]] = [G1 G2]`` and ``C = G0 - A1 G1^T - A2 G2^T``. Its
+      block Toeplitz matrix is positive definite, so the fit is stable on any data, where least
+      squares can fit a slow drift with a root just outside the unit circle (a short real clip).
+
+    ``B0 = C^{1/2}``, the symmetric square root.
 
     Parameters
     ----------
@@ -199,6 +211,7 @@ def fit_ar2(Y, lengths=None) -> AR2Process:
     lengths : sequence of int, optional
         Lengths of the concatenated sequences, as in hmmlearn; no transition crosses a join. Each
         sequence needs at least 3 frames. The mean is taken over all frames.
+    method : {"ml", "yule-walker"}
 
     Returns
     -------
@@ -210,13 +223,17 @@ def fit_ar2(Y, lengths=None) -> AR2Process:
     ValueError
         For NaN or infinity, ``d = 0``, inconsistent ``lengths``, fewer than ``2d + 1`` transitions
         (``2d + 3`` frames in a single sequence: the ``2d`` regressors need a non-singular moment
-        matrix and one residual degree of freedom), a constant dimension, or collinear dimensions.
+        matrix and one residual degree of freedom), a constant dimension, collinear dimensions, or
+        an unknown ``method``.
 
     References
     ----------
     Bettinger & Cootes (FG 2004), section 4, equation 3; Reynard et al. (1996); Blake & Isard,
-    *Active Contours* (1998), chapter 11.
+    *Active Contours* (1998), chapter 11; Lütkepohl, *New Introduction to Multiple Time Series
+    Analysis* (2005), section 3.3.4 (Yule-Walker).
     """
+    if method not in METHODS:
+        raise InputError(f"method={method!r} must be one of {METHODS}")
     Y = as_trajectory(Y, "Y", min_frames=1)
     n, d = Y.shape
     lengths = sequence_lengths(lengths, n, "lengths", min_length=3)
@@ -232,17 +249,40 @@ def fit_ar2(Y, lengths=None) -> AR2Process:
                          f"moment matrix singular; drop those columns")
     mean = Y.mean(axis=0)
     x = Y - mean
-    target, Z = x[k], np.hstack([x[k - 2], x[k - 1]])      # regressors in the order [A2 A1]
-    G = Z.T @ Z                                             # [[R22, R21], [R12, R11]]
+    if method == "yule-walker":
+        A1, A2, C = _yule_walker(x, position_in_sequence(lengths))
+    else:
+        A1, A2, C = _least_squares(x, k)
+    C = (C + C.T) / 2
+    return AR2Process(mean, A1, A2, _symmetric_sqrt(C), residual_cov=C, n_frames=n, n_transitions=len(k))
+
+
+def _check_moments(G: np.ndarray) -> None:
+    """Refuse a singular moment matrix, judged on its correlation scaling so the check is unit-free."""
     scale = np.sqrt(np.diag(G))
-    # judge singularity on the correlation-scaled matrix so the check is unit-free
     if np.linalg.eigvalsh(G / np.outer(scale, scale))[0] < 1e-10:
         raise InputError("the AR(2) moment matrix of Y is singular: some dimensions (or their lags) "
                          "are collinear; reduce Y to independent dimensions, e.g. with PCA")
+
+
+def _least_squares(x: np.ndarray, k: np.ndarray):
+    """``A1, A2, C`` of the maximum-likelihood fit to the centred ``x``, ``(n, d)``, predicting frames ``k``."""
+    d = x.shape[1]
+    target, Z = x[k], np.hstack([x[k - 2], x[k - 1]])      # regressors in the order [A2 A1]
+    G = Z.T @ Z                                             # [[R22, R21], [R12, R11]]
+    _check_moments(G)
     coef = scipy.linalg.solve(G, Z.T @ target, assume_a="pos").T   # (d, 2d) = [A2 A1]
     resid = target - Z @ coef.T
-    C = resid.T @ resid / len(k)
-    C = (C + C.T) / 2
-    return AR2Process(mean, coef[:, d:], coef[:, :d], _symmetric_sqrt(C), residual_cov=C,
-                      n_frames=n, n_transitions=len(k))
+    return coef[:, d:], coef[:, :d], resid.T @ resid / len(k)
 
+
+def _yule_walker(x: np.ndarray, position: np.ndarray):
+    """``A1, A2, C`` of the Yule-Walker fit to the centred ``x``, ``(n, d)``, whose frames sit at
+    ``position`` in their own sequences (lags never cross a join)."""
+    n, d = x.shape
+    G0, G1, G2 = ((x[h:][position[h:] >= h].T @ x[:n - h][position[h:] >= h]) / n for h in range(3))
+    M = np.block([[G0, G1], [G1.T, G0]])                   # the covariance of [x_{t-1}; x_{t-2}]
+    _check_moments(M)
+    coef = scipy.linalg.solve(M, np.hstack([G1, G2]).T, assume_a="pos").T   # (d, 2d) = [A1 A2]
+    A1, A2 = coef[:, :d], coef[:, d:]
+    return A1, A2, G0 - A1 @ G1.T - A2 @ G2.T

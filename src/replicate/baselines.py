@@ -31,8 +31,10 @@ STARTS = ("data", "mean")
 class AR2(RequiresFit):
     """Campbell et al.'s second-order autoregressive process as a generator (paper section 4).
 
-    ``fit`` is :func:`replicate.ar.fit_ar2` (the maximum-likelihood fit of equation 3); ``sample``
-    runs the fitted :class:`replicate.ar.AR2Process`.
+    ``fit`` is :func:`replicate.ar.fit_ar2`: the maximum-likelihood fit of equation 3, or, where
+    that fit is unstable (a slow drift over a short clip can put a root just outside the unit
+    circle, and its simulation would diverge), the Yule-Walker fit, which is stable on any data;
+    ``sample`` runs the fitted :class:`replicate.ar.AR2Process`.
 
     Parameters
     ----------
@@ -44,6 +46,10 @@ class AR2(RequiresFit):
     ----------
     process_ : AR2Process
         The fitted process.
+    estimator_ : {"ml", "yule-walker"}
+        The fit that gave it.
+    ml_spectral_radius_ : float
+        The maximum-likelihood fit's spectral radius (at least 1 where it was replaced).
     initial_ : (2, d) ndarray
         The first two frames of every generated trajectory.
     fps_ : float
@@ -76,7 +82,10 @@ class AR2(RequiresFit):
         if self.start not in STARTS:
             raise InputError(f"start={self.start!r} must be one of {STARTS}")
         self.fps_ = check_fps(fps)
-        self.process_ = fit_ar2(Y, lengths)
+        self.process_, self.estimator_ = fit_ar2(Y, lengths), "ml"
+        self.ml_spectral_radius_ = float(self.process_.spectral_radius())
+        if not self.process_.is_stable():
+            self.process_, self.estimator_ = fit_ar2(Y, lengths, method="yule-walker"), "yule-walker"
         self.initial_ = (np.asarray(Y, float)[:2] if self.start == "data"
                          else np.tile(self.process_.mean, (2, 1)))
         return self
@@ -86,8 +95,10 @@ class AR2(RequiresFit):
         return self.process_.is_stable()
 
     def settings(self) -> dict:
-        """What the fit found: ``spectral_radius``, under 1 where the process is stable."""
-        return {"spectral_radius": float(self.process_.spectral_radius())}
+        """What the fit found: ``spectral_radius`` (under 1 where the process is stable), the
+        ``estimator`` that gave it, and the maximum-likelihood fit's ``ml_spectral_radius``."""
+        return {"spectral_radius": float(self.process_.spectral_radius()), "estimator": self.estimator_,
+                "ml_spectral_radius": self.ml_spectral_radius_}
 
     def sample(self, n_frames: int, rng=None) -> tuple[np.ndarray, np.ndarray]:
         """``n_frames >= 2`` frames of equation 3 from :attr:`initial_`: ``(n_frames, d)`` and zero states ``(n_frames,)``."""
@@ -98,7 +109,8 @@ class AR2(RequiresFit):
         """Save as one ``path.npz`` archive (:func:`replicate.io.save_model`); returns its path."""
         arrays, meta = self.process_.to_arrays()
         return save_model(path, "AR2", {**arrays, "initial": self.initial_},
-                          {**meta, "start": self.start, "fps": self.fps_})
+                          {**meta, "start": self.start, "fps": self.fps_, "estimator": self.estimator_,
+                           "ml_spectral_radius": self.ml_spectral_radius_})
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "AR2":
@@ -107,11 +119,14 @@ class AR2(RequiresFit):
             model = cls(meta["start"])
             model.process_, model.initial_ = AR2Process.from_arrays(arrays, meta), arrays["initial"]
             model.fps_ = float(meta["fps"])
+            model.estimator_, model.ml_spectral_radius_ = meta["estimator"], float(meta["ml_spectral_radius"])
             return model
         return read_model(path, "AR2", rebuild)
 
     def __repr__(self) -> str:
-        fitted = f", spectral_radius={self.process_.spectral_radius():.3f}" if hasattr(self, "process_") else ""
+        fitted = (f", spectral_radius={self.process_.spectral_radius():.3f}"
+                  + (f", yule-walker (ml: {self.ml_spectral_radius_:.3f})" if self.estimator_ != "ml" else "")
+                  if hasattr(self, "process_") else "")
         return f"AR2(start={self.start!r}{fitted})"
 
 
