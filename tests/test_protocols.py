@@ -113,3 +113,12 @@ def test_leave_one_out_refuses_what_it_cannot_do(source):
         leave_one_out({"only": (source, FPS, source)}, "n_groups", {"d": None})
     with pytest.raises(InputError, match="exactly one default"):
         leave_one_out({"a": (source, FPS, source), "b": (source, FPS, source)}, "n_groups", {"K": 3})
+
+
+def test_a_split_too_short_to_model_is_named():
+    """Long enough to model whole but not in its first 60%: the error names the split, not the
+    trajectory the caller passed."""
+    Y = np.random.default_rng(0).standard_normal((50, 20))          # the AR(2) fit needs 2d + 3 = 43 frames
+    with pytest.raises(InputError, match=r"the held-out split's training part, the first 60% of the 50 frames, "
+                                         r"has 30 frames; modelling its 20 parameters needs at least 43"):
+        evaluation.fit(Y, FPS, n_groups=5)
