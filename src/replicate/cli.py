@@ -187,12 +187,15 @@ def cmd_run(args) -> None:
     for side, title in (("training", "against the training video"), ("heldout", "held out")):
         print(f"{title} ({evaluation.heldout['kind']})" if side == "heldout" else title)
         table = evaluation.table(side)
-        left_out = evaluation.left_out["training" if side == "training" or "split" not in evaluation.left_out else "split"]
+        fits = "training" if side == "training" or "split" not in evaluation.left_out else "split"
+        left_out, ar2 = evaluation.left_out[fits], evaluation.baselines[fits].get("ar2", {})
         for m in (m for m in MODELS if m != "ours_no_residuals"):
             if m not in table:
                 print(f"  {m:8s} -: left out, {left_out.get(m, 'not fitted')}")
                 continue
-            print(f"  {m:8s} " + "   ".join(f"{kind} {s.mean:.3f} ± {s.se:.3f}" for kind, s in table[m].items()))
+            print(f"  {m:8s} " + "   ".join(f"{kind} {s.mean:.3f} ± {s.se:.3f}" for kind, s in table[m].items())
+                  + (f"   (Yule-Walker: the maximum-likelihood fit's spectral radius {ar2['ml_spectral_radius']:.3f} "
+                     "is unstable)" if m == "ar2" and ar2.get("estimator") == "yule-walker" else ""))
     print(f"results in {out}")
 
 
