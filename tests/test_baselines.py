@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from replicate.ar import fit_ar2
-from replicate.baselines import AR2, VAR, GaussianIID, default_max_order
+from replicate.baselines import AR2, VAR, GaussianIID, default_max_order, estimator_note
 from replicate.errors import InputError, NotFittedError
 from replicate.generators import BASELINES
 from replicate.video_textures import VideoTextures
@@ -31,7 +31,7 @@ def test_ar2_runs_the_fitted_process_from_the_first_two_frames():
 
 def test_ar2_falls_back_to_yule_walker_only_where_the_ml_fit_is_unstable(tmp_path):
     ar = AR2().fit(trajectory(), FPS)
-    assert ar.estimator_ == "ml" and ar.settings()["estimator"] == "ml"
+    assert ar.estimator_ == "ml" and ar.settings()["estimator"] == "ml" and estimator_note(ar.settings()) == ""
     # a drifting velocity over a short clip: least squares puts a root just outside the unit circle
     drift = np.cumsum(np.cumsum(np.random.default_rng(0).standard_normal((300, 3)), axis=0), axis=0)
     ar = AR2().fit(drift, FPS)
@@ -41,6 +41,8 @@ def test_ar2_falls_back_to_yule_walker_only_where_the_ml_fit_is_unstable(tmp_pat
     assert ar.settings() == {"spectral_radius": ar.process_.spectral_radius(), "estimator": "yule-walker",
                              "ml_spectral_radius": ar.ml_spectral_radius_}
     assert f"yule-walker (ml: {ar.ml_spectral_radius_:.3f})" in repr(ar)
+    assert estimator_note(ar.settings()) == ("Yule-Walker: the maximum-likelihood fit's spectral radius "
+                                             f"{ar.ml_spectral_radius_:.3f} is unstable")
     again = AR2.load(ar.save(tmp_path / "ar2"))
     assert again.settings() == ar.settings()
 

@@ -280,7 +280,11 @@ def _yule_walker(x: np.ndarray, position: np.ndarray):
     """``A1, A2, C`` of the Yule-Walker fit to the centred ``x``, ``(n, d)``, whose frames sit at
     ``position`` in their own sequences (lags never cross a join)."""
     n, d = x.shape
-    G0, G1, G2 = ((x[h:][position[h:] >= h].T @ x[:n - h][position[h:] >= h]) / n for h in range(3))
+    G = []
+    for h in range(3):
+        within = position[h:] >= h                         # frames t + h in the same sequence as t
+        G.append(x[h:][within].T @ x[:n - h][within] / n)
+    G0, G1, G2 = G
     M = np.block([[G0, G1], [G1.T, G0]])                   # the covariance of [x_{t-1}; x_{t-2}]
     _check_moments(M)
     coef = scipy.linalg.solve(M, np.hstack([G1, G2]).T, assume_a="pos").T   # (d, 2d) = [A1 A2]

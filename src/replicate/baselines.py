@@ -22,7 +22,7 @@ from .behaviour.model import check_scale
 from .errors import InputError
 from .io import read_model, save_model
 
-__all__ = ["AR2", "GaussianIID", "VAR", "default_max_order"]
+__all__ = ["AR2", "GaussianIID", "VAR", "default_max_order", "estimator_note"]
 
 #: Where :class:`AR2` starts a generated trajectory.
 STARTS = ("data", "mean")
@@ -128,6 +128,14 @@ class AR2(RequiresFit):
                   + (f", yule-walker (ml: {self.ml_spectral_radius_:.3f})" if self.estimator_ != "ml" else "")
                   if hasattr(self, "process_") else "")
         return f"AR2(start={self.start!r}{fitted})"
+
+
+def estimator_note(settings: dict) -> str:
+    """What an :class:`AR2` fit's ``settings()`` (as ``results.json`` keeps them) say of its
+    estimator: nothing for the paper's maximum-likelihood fit, else why it is Yule-Walker's."""
+    if settings["estimator"] == "ml":
+        return ""
+    return f"Yule-Walker: the maximum-likelihood fit's spectral radius {settings['ml_spectral_radius']:.3f} is unstable"
 
 
 class GaussianIID(RequiresFit):

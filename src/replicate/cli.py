@@ -159,6 +159,7 @@ def _tracked(args, tracked, warn: bool = True) -> dict:
 # --- subcommands ------------------------------------------------------------------------------------
 
 def cmd_run(args) -> None:
+    from .baselines import estimator_note
     from .generators import MODELS
     from .run import VideoRun
 
@@ -188,14 +189,14 @@ def cmd_run(args) -> None:
         print(f"{title} ({evaluation.heldout['kind']})" if side == "heldout" else title)
         table = evaluation.table(side)
         fits = "training" if side == "training" or "split" not in evaluation.left_out else "split"
-        left_out, ar2 = evaluation.left_out[fits], evaluation.baselines[fits].get("ar2", {})
+        left_out, ar2 = evaluation.left_out[fits], evaluation.baselines[fits].get("ar2")
         for m in (m for m in MODELS if m != "ours_no_residuals"):
             if m not in table:
                 print(f"  {m:8s} -: left out, {left_out.get(m, 'not fitted')}")
                 continue
+            note = estimator_note(ar2) if m == "ar2" else ""
             print(f"  {m:8s} " + "   ".join(f"{kind} {s.mean:.3f} ± {s.se:.3f}" for kind, s in table[m].items())
-                  + (f"   (Yule-Walker: the maximum-likelihood fit's spectral radius {ar2['ml_spectral_radius']:.3f} "
-                     "is unstable)" if m == "ar2" and ar2.get("estimator") == "yule-walker" else ""))
+                  + (f"   ({note})" if note else ""))
     print(f"results in {out}")
 
 

@@ -171,7 +171,9 @@ def fit(Y: np.ndarray, fps: float, *, reference: np.ndarray | None = None, train
     Y = np.asarray(Y, float)
     n_split = _train_frames(len(Y), train_share)       # a bad share is refused even where a reference leaves it unused
     n = len(Y) if reference is not None else n_split
-    if reference is None:               # refused before any fit, naming the part that is short
+    # refused before any fit, naming the part that is short: the whole fit could fail first, on
+    # what mean shift cannot find in so few frames
+    if reference is None:
         generators.require_frames(Y[:n], behaviour_params.get("n_groups"),
                                   what=f"the held-out split's training part, the first {train_share:.0%} of the {len(Y)} frames,")
     t = time.perf_counter()
