@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-import scipy.linalg
 
 from ._checks import as_trajectory, position_in_sequence, sequence_lengths
 from .errors import InputError
@@ -152,6 +151,8 @@ class AR2Process:
         d = self.dim
         Q = np.zeros((2 * d, 2 * d))
         Q[:d, :d] = self.B0 @ self.B0.T
+        import scipy.linalg
+
         P = scipy.linalg.solve_discrete_lyapunov(self.companion(), Q)
         return (P[:d, :d] + P[:d, :d].T) / 2
 
@@ -271,6 +272,8 @@ def _least_squares(x: np.ndarray, k: np.ndarray):
     target, Z = x[k], np.hstack([x[k - 2], x[k - 1]])      # regressors in the order [A2 A1]
     G = Z.T @ Z                                             # [[R22, R21], [R12, R11]]
     _check_moments(G)
+    import scipy.linalg
+
     coef = scipy.linalg.solve(G, Z.T @ target, assume_a="pos").T   # (d, 2d) = [A2 A1]
     resid = target - Z @ coef.T
     return coef[:, d:], coef[:, :d], resid.T @ resid / len(k)
@@ -287,6 +290,8 @@ def _yule_walker(x: np.ndarray, position: np.ndarray):
     G0, G1, G2 = G
     M = np.block([[G0, G1], [G1.T, G0]])                   # the covariance of [x_{t-1}; x_{t-2}]
     _check_moments(M)
+    import scipy.linalg
+
     coef = scipy.linalg.solve(M, np.hstack([G1, G2]).T, assume_a="pos").T   # (d, 2d) = [A1 A2]
     A1, A2 = coef[:, :d], coef[:, d:]
     return A1, A2, G0 - A1 @ G1.T - A2 @ G2.T

@@ -41,7 +41,7 @@ def _stopped_starting(signum, frame):
     os._exit(128 + signum)
 
 
-# the imports below take a second; main() installs the handlers of a running command
+# the imports below take a few tenths of a second; main() installs the handlers of a running command
 _STARTING = ({s: signal.signal(s, _stopped_starting) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
              if threading.current_thread() is threading.main_thread() else {})
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from scipy.spatial import Delaunay
 
 from .errors import InputError
 
@@ -25,6 +24,8 @@ def triangulate(points: np.ndarray) -> np.ndarray:
     points (counter-clockwise with y pointing down, as on screen).
     """
     points = np.asarray(points, float)
+    from scipy.spatial import Delaunay
+
     tri = Delaunay(points).simplices.astype(np.int64)
     flip = signed_areas(points, tri) < 0
     tri[flip] = tri[flip][:, [0, 2, 1]]

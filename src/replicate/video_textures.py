@@ -27,7 +27,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ._checks import RequiresFit, as_trajectory, check_count, check_fps, position_in_sequence, sequence_lengths
 from .behaviour.model import check_scale
@@ -179,6 +178,8 @@ def _jumps(features: np.ndarray, successor: np.ndarray) -> tuple[np.ndarray, np.
     k = min(len(features), 3 * N_CANDIDATES + 2 * WINDOW + 2)
     # approximate neighbours (within a factor 1 + QUERY_EPS of the exact distance): in the
     # dialog's 120 window dimensions an exact search took 12 s, this 2.5 s, its mean cost 0.1% above
+    from scipy.spatial import cKDTree
+
     dist, idx = cKDTree(features).query(features[successor], k=k, eps=QUERY_EPS)
     order = np.argsort(dist, axis=1, kind="stable")
     dist, idx = np.take_along_axis(dist, order, 1), np.take_along_axis(idx, order, 1)

@@ -8,13 +8,16 @@ nearest the mode, and consecutive nodes bound the sub-trajectories.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .._checks import as_trajectory
 from ..errors import InputError
 from ..measures import spread
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 __all__ = ["Segmentation", "mean_shift_modes", "find_nodes", "segment", "default_n_neighbours",
            "default_every"]
@@ -89,6 +92,8 @@ def _modes_and_basins(Y, n_neighbours, every, tol, max_iter, merge_fraction):
     if not tol > 0 or int(max_iter) < 1 or not merge_fraction >= 0:
         raise InputError(f"tol={tol} must be positive, max_iter={max_iter} at least 1 and "
                          f"merge_fraction={merge_fraction} non-negative")
+    from scipy.spatial import cKDTree
+
     tree = cKDTree(Y)
     step_tol, max_iter = tol * _scale(Y), int(max_iter)
     x = _shift(tree, Y, Y[::every].copy(), n, step_tol, max_iter)
@@ -220,6 +225,8 @@ def find_nodes(Y, modes, radii, *, basin=None, min_run: int = 3,
     # a zero radius (a mode on repeated identical frames) still owns the frames at the mode
     r = np.maximum(radii, 1e-12 * _scale(Y))
     if basin is None:
+        from scipy.spatial import cKDTree
+
         balls = cKDTree(Y).query_ball_point(modes, r)
         frames = np.concatenate([np.asarray(b, int) for b in balls])
         owner_of = np.repeat(np.arange(len(modes)), [len(b) for b in balls])

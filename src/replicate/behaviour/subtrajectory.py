@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from .._checks import as_trajectory
 from ..errors import InputError
@@ -61,6 +60,8 @@ def resample_piece(points, times, n_samples: int = 50) -> tuple[np.ndarray, np.n
     times = np.asarray(times, dtype=float)
     if times.shape != (len(points),) or not np.isfinite(times).all() or (np.diff(times) <= 0).any():
         raise InputError(f"times must be {len(points)} finite, strictly increasing values, one per point")
+    from scipy.interpolate import CubicSpline
+
     spline = CubicSpline(times, points, axis=0)
     u = np.linspace(times[0], times[-1], max(_DENSE_PER_FRAME * (len(points) - 1),
                                               _DENSE_PER_SAMPLE * n_samples) + 1)
@@ -231,6 +232,8 @@ def piece_to_frames(s, delta, fps: float, min_step: float = 0.0) -> np.ndarray:
     knot_t[0], knot_t[-1] = 0.0, delta[-1]
     knot_s[0], knot_s[-1] = s[0], s[-1]
     n_intervals = max(1, int(round(delta[-1] * fps)))
+    from scipy.interpolate import PchipInterpolator
+
     frames = PchipInterpolator(knot_t, knot_s, axis=0)(np.arange(n_intervals + 1) * (delta[-1] / n_intervals))
     frames[0], frames[-1] = s[0], s[-1]
     return frames
