@@ -20,6 +20,11 @@ SIZES = {"no": 317, "expressions": 400, "dialog": 600, "stress": 800}
 #: The real clips' first frames the build runs on (they have 1337 and 765): the build's every stage
 #: and page, at a fraction of the cost (dlib's marks on every frame alone took 140 s of CPU here).
 REAL_FRAMES = 400
+#: The build's parameters beyond the data: every page's every path at a fraction of the book's work.
+#: Two seeds a model (the per-video pages draw up to 50 on such short videos) and two of the sweep
+#: page's nine settings took the test's build from 459 to 323 busy core-s (each built alone here).
+PARAMETERS = {"render_seconds": "4", "basin_frames": "6", "n_seeds": "2",
+              "grid": "{n_groups: [auto, 4], n_neighbours: [auto]}"}
 
 
 def trimmed_real_clips(folder: Path) -> Path:
@@ -42,7 +47,7 @@ def test_book_builds_strictly(tmp_path):
         render_sequence(scenario, data / f"{scenario}-take2", seed=2, n_frames=n, progress=False)
     real = ["--real-dir", str(trimmed_real_clips(tmp_path / "real"))] if REAL.is_dir() else []
     r = subprocess.run([sys.executable, str(ROOT / "book" / "build.py"), "--data-dir", str(data), *real,
-                        "--output-root", str(tmp_path), "-p", "render_seconds", "4", "-p", "basin_frames", "6"],
+                        "--output-root", str(tmp_path), *(a for k, v in PARAMETERS.items() for a in ("-p", k, v))],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     html = tmp_path / "_build" / "html" / "book"
@@ -56,6 +61,7 @@ def test_book_builds_strictly(tmp_path):
         assert (html / f"{page}.html").is_file(), page
     assert "V3: dialog" in (html / "video_dialog.html").read_text()
     assert "S: stress" in (html / "video_stress.html").read_text()
+    assert "= 2 settings" in (html / "sweep.html").read_text()          # the grid passed to the sweep page
     assert "frame/s]" not in (html / "video_no.html").read_text()          # no progress bars on the page
     # the real clips (their first REAL_FRAMES frames) run through the same page, annotated by
     # dlib, where ../shared has them
