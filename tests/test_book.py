@@ -52,3 +52,16 @@ def test_appearance_model_page_runs(small_data, tmp_path):
     for s in ("no", "expressions", "dialog"):
         value = glued[f"{s}_mean_err"]["application/papermill.record/text/plain"]
         assert float(value) < 3.0                                  # percent of the inter-ocular distance
+
+
+@pytest.mark.parametrize("grid", [{"n_groups": ["auto"], "junction": ["smooth"]}, {"n_groups": [], "n_neighbours": [10]}])
+def test_the_sweep_page_refuses_a_grid_it_cannot_map(tmp_path, grid):
+    """Its maps are K × n: another grid stops the page at once, saying so, before any tracking."""
+    import papermill as pm
+    from papermill.exceptions import PapermillExecutionError
+
+    with pytest.raises(PapermillExecutionError, match="the maps need values of n_groups"):
+        pm.execute_notebook(str(ROOT / "book" / "sweep.ipynb"), str(tmp_path / "sweep.ipynb"), cwd=str(tmp_path),
+                            parameters={"grid": grid, "tracked_videos": {}, "sweep_dir": str(tmp_path / "sweep")},
+                            kernel_name="python3", progress_bar=False)
+    assert not (tmp_path / "sweep").exists()
