@@ -122,3 +122,28 @@ def test_with_the_pose_video_textures_copy_the_recorded_poses(tracked_clip):
     np.testing.assert_array_equal(moving["textures"][0], c)
     np.testing.assert_array_equal(moving["textures"][1], tracked.T[frames])
     assert list(moving) == [m for m in generators.MODELS if m in moving] and "ar2" in moving
+
+
+def test_the_plate_of_a_long_video_reads_only_its_first_frames(tracked_clip):
+    """Its frames are spread over the first PLATE_SPAN: a long video is not decoded again to its end."""
+    from types import SimpleNamespace
+
+    from replicate import rendering
+    from replicate.scene import PLATE_FRAMES, PLATE_SPAN
+    from replicate.video import VideoReader
+
+    out, _, tracked, _ = tracked_clip
+    frame = VideoReader(out / "video.mp4").read([0])[0]
+    asked = []
+
+    class Reader:
+        def read(self, indices):
+            asked.extend(indices)
+            return np.stack([frame] * len(indices))
+
+    n = 4 * PLATE_SPAN              # a long video's tracking: the clip's first frame's, repeated
+    long = SimpleNamespace(c=np.repeat(tracked.c[:1], n, axis=0), shapes=np.repeat(tracked.shapes[:1], n, axis=0),
+                           gain=np.repeat(tracked.gain[:1], n), offset=np.repeat(tracked.offset[:1], n))
+    scene = rendering.scene_of(Reader(), long)
+    assert len(asked) == PLATE_FRAMES and min(asked) == 0 and max(asked) == PLATE_SPAN - 1
+    assert scene["background"].shape == frame.shape

@@ -77,11 +77,12 @@ def render_trajectory(fitter: AAMFitter, Y: np.ndarray, T: np.ndarray, size: tup
 
 def scene_of(reader: VideoReader, tracked: TrackResult) -> dict:
     """What rendering in the video's own scene needs: the ``background`` plate (from
-    :data:`replicate.scene.PLATE_FRAMES` frames spread over the video, with the tracked face
-    filled in), and the tracked frames' median texture ``gain`` and ``offset``."""
-    from .scene import PLATE_FRAMES, background_plate
+    :data:`replicate.scene.PLATE_FRAMES` frames spread over the video's first
+    :data:`~replicate.scene.PLATE_SPAN`, with the tracked face filled in), and the tracked
+    frames' median texture ``gain`` and ``offset``."""
+    from .scene import PLATE_FRAMES, PLATE_SPAN, background_plate
 
-    n = len(tracked.c)
+    n = min(len(tracked.c), PLATE_SPAN)
     idx = np.unique(np.linspace(0, n - 1, min(PLATE_FRAMES, n)).round().astype(int))
     frames = reader.read(idx)
     frames = [f if f.ndim == 3 else np.repeat(f[..., None], 3, axis=-1) for f in frames]

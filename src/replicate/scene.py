@@ -16,10 +16,15 @@ from ._checks import RequiresFit
 from .errors import InputError
 from .procrustes import similarity_params
 
-__all__ = ["background_plate", "PoseCoordinates", "similarity_from_params", "PLATE_FRAMES"]
+__all__ = ["background_plate", "PoseCoordinates", "similarity_from_params", "PLATE_FRAMES", "PLATE_SPAN"]
 
 #: Frames (evenly spread) whose per-pixel median is the plate.
 PLATE_FRAMES = 25
+#: The plate's frames are spread over at most the video's first this many (a minute at 25 fps),
+#: which show its background as well as the whole does: the frames are decoded in order (H.264
+#: seeking is not frame-exact everywhere), and spread over the whole 20000-frame dialog they
+#: cost 8.6 of its render stage's 36 CPU s.
+PLATE_SPAN = 1500
 #: The face region filled in is each sampled frame's landmark hull, widened by this share of
 #: the face's width (the face's edge moves a little between the frames sampled).
 FACE_MARGIN = 0.06
@@ -41,7 +46,7 @@ def background_plate(frames, shapes: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     frames : sequence of (height, width[, 3]) uint8 ndarray
-        A few frames spread over the video (:data:`PLATE_FRAMES` is plenty).
+        A few frames spread over the video (:data:`PLATE_FRAMES` is plenty; :data:`PLATE_SPAN`).
     shapes : (n_frames, n_points, 2) ndarray
         The face's landmarks in each (tracked or annotated).
 
