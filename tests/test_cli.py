@@ -37,8 +37,8 @@ def test_help(command):
 
 def test_the_command_starts_without_the_libraries_that_compute():
     """Help and argument errors come back in a few tenths of a second: starting the command
-    imports none of scipy, OpenCV, statsmodels or matplotlib (scipy alone took 0.9 of the 1.06 s
-    that importing it once took); each command imports what it computes with."""
+    imports none of scipy, OpenCV, statsmodels or matplotlib (scipy took 0.9 s of the 1.06 s its
+    imports once took); each command imports what it computes with."""
     heavy = ("scipy", "cv2", "statsmodels", "matplotlib")
     r = subprocess.run([sys.executable, "-c", f"import sys, replicate.cli; print(sorted({{m.split('.')[0] for m in sys.modules}} & {set(heavy)}))"],
                        capture_output=True, text=True)

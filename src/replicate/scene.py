@@ -23,7 +23,7 @@ PLATE_FRAMES = 25
 #: The plate's frames are spread over at most the video's first this many (a minute at 25 fps),
 #: which show its background as well as the whole does: the frames are decoded in order (H.264
 #: seeking is not frame-exact everywhere), and spread over the whole 20000-frame dialog they
-#: cost 8.6 of its render stage's 36 CPU s.
+#: cost 6.4 CPU s, against 0.9 over its first 1500 (its render stage: 36 CPU s).
 PLATE_SPAN = 1500
 #: The face region filled in is each sampled frame's landmark hull, widened by this share of
 #: the face's width (the face's edge moves a little between the frames sampled).
@@ -46,7 +46,7 @@ def background_plate(frames, shapes: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     frames : sequence of (height, width[, 3]) uint8 ndarray
-        A few frames spread over the video (:data:`PLATE_FRAMES` is plenty; :data:`PLATE_SPAN`).
+        A few frames spread over the video's first :data:`PLATE_SPAN` (:data:`PLATE_FRAMES` is plenty).
     shapes : (n_frames, n_points, 2) ndarray
         The face's landmarks in each (tracked or annotated).
 
