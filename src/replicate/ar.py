@@ -258,23 +258,24 @@ def fit_ar2(Y, lengths=None, method: str = "ml") -> AR2Process:
     return AR2Process(mean, A1, A2, _symmetric_sqrt(C), residual_cov=C, n_frames=n, n_transitions=len(k))
 
 
-def _check_moments(G: np.ndarray) -> None:
-    """Refuse a singular moment matrix, judged on its correlation scaling so the check is unit-free."""
+def _solve_moments(G: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """The coefficients ``(d, 2d)``: the transpose of ``G^{-1} rhs`` for the symmetric moment matrix
+    ``G`` ``(2d, 2d)`` and ``rhs`` ``(2d, d)``, refusing a singular ``G`` (judged on its correlation
+    scaling, so the check is unit-free)."""
+    import scipy.linalg
+
     scale = np.sqrt(np.diag(G))
     if np.linalg.eigvalsh(G / np.outer(scale, scale))[0] < 1e-10:
         raise InputError("the AR(2) moment matrix of Y is singular: some dimensions (or their lags) "
                          "are collinear; reduce Y to independent dimensions, e.g. with PCA")
+    return scipy.linalg.solve(G, rhs, assume_a="pos").T
 
 
 def _least_squares(x: np.ndarray, k: np.ndarray):
     """``A1, A2, C`` of the maximum-likelihood fit to the centred ``x``, ``(n, d)``, predicting frames ``k``."""
     d = x.shape[1]
     target, Z = x[k], np.hstack([x[k - 2], x[k - 1]])      # regressors in the order [A2 A1]
-    G = Z.T @ Z                                             # [[R22, R21], [R12, R11]]
-    _check_moments(G)
-    import scipy.linalg
-
-    coef = scipy.linalg.solve(G, Z.T @ target, assume_a="pos").T   # (d, 2d) = [A2 A1]
+    coef = _solve_moments(Z.T @ Z, Z.T @ target)            # [[R22, R21], [R12, R11]]; (d, 2d) = [A2 A1]
     resid = target - Z @ coef.T
     return coef[:, d:], coef[:, :d], resid.T @ resid / len(k)
 
@@ -289,9 +290,6 @@ def _yule_walker(x: np.ndarray, position: np.ndarray):
         G.append(x[h:][within].T @ x[:n - h][within] / n)
     G0, G1, G2 = G
     M = np.block([[G0, G1], [G1.T, G0]])                   # the covariance of [x_{t-1}; x_{t-2}]
-    _check_moments(M)
-    import scipy.linalg
-
-    coef = scipy.linalg.solve(M, np.hstack([G1, G2]).T, assume_a="pos").T   # (d, 2d) = [A1 A2]
+    coef = _solve_moments(M, np.hstack([G1, G2]).T)         # (d, 2d) = [A1 A2]
     A1, A2 = coef[:, :d], coef[:, d:]
     return A1, A2, G0 - A1 @ G1.T - A2 @ G2.T
